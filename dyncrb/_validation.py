@@ -1,0 +1,108 @@
+"""Input checks that raise :class:`ParameterError` naming the parameter, value and allowed range."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+
+class ParameterError(ValueError):
+    """A user-facing parameter is outside its allowed range.
+
+    The message always names the parameter, the offending value and what is allowed, so the CLI
+    can print it as one line.
+    """
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:g}"
+    return repr(value)
+
+
+def check_real(name: str, value: Any) -> float:
+    """Return ``value`` as a finite float or raise :class:`ParameterError`."""
+    if isinstance(value, bool):
+        raise ParameterError(f"{name} = {value!r} must be a real number, not a boolean")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} = {value!r} must be a real number") from None
+    if not math.isfinite(x):
+        raise ParameterError(f"{name} = {_fmt(x)} must be finite")
+    return x
+
+
+def check_range(
+    name: str,
+    value: Any,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_inclusive: bool = True,
+    high_inclusive: bool = True,
+    unit: str = "",
+) -> float:
+    """Check that a real scalar lies in an interval and return it as float.
+
+    Parameters
+    ----------
+    name : str
+        Name of the parameter as the user wrote it (e.g. ``"altitude_km"``).
+    value : float
+        The value to check.
+    low, high : float or None
+        Interval end points; ``None`` means unbounded.
+    low_inclusive, high_inclusive : bool
+        Whether the end points are allowed.
+    unit : str
+        Unit appended to the allowed range in the message.
+    """
+    x = check_real(name, value)
+    lo_ok = low is None or (x >= low if low_inclusive else x > low)
+    hi_ok = high is None or (x <= high if high_inclusive else x < high)
+    if lo_ok and hi_ok:
+        return x
+    lb = "-inf" if low is None else _fmt(float(low))
+    hb = "inf" if high is None else _fmt(float(high))
+    interval = f"{'[' if low_inclusive and low is not None else '('}{lb}, {hb}"
+    interval += "]" if high_inclusive and high is not None else ")"
+    suffix = f" {unit}" if unit else ""
+    raise ParameterError(f"{name} = {_fmt(x)} is outside the allowed range {interval}{suffix}")
+
+
+def check_int(name: str, value: Any, *, low: int | None = None, high: int | None = None) -> int:
+    """Check that ``value`` is an integer in ``[low, high]`` and return it."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            raise ParameterError(f"{name} = {value!r} must be an integer")
+    v = int(value)
+    if (low is not None and v < low) or (high is not None and v > high):
+        lb = "-inf" if low is None else str(low)
+        hb = "inf" if high is None else str(high)
+        raise ParameterError(f"{name} = {v} is outside the allowed range [{lb}, {hb}]")
+    return v
+
+
+def check_finite_array(name: str, array: Any, *, shape_tail: tuple[int, ...] = ()) -> np.ndarray:
+    """Return ``array`` as a float64 array, checking finiteness and trailing shape."""
+    a = np.asarray(array, dtype=np.float64)
+    if shape_tail and a.shape[a.ndim - len(shape_tail) :] != shape_tail:
+        raise ParameterError(
+            f"{name} has shape {a.shape}; its trailing dimensions must be {shape_tail}"
+        )
+    bad = ~np.isfinite(a)
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ParameterError(
+            f"{name} contains {int(bad.sum())} non-finite value(s) (NaN or inf), "
+            f"first at index {idx}; all values must be finite"
+        )
+    return a
+
+
+__all__ = ["ParameterError", "check_finite_array", "check_int", "check_range", "check_real"]

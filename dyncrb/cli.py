@@ -1,0 +1,164 @@
+"""Command-line interface: ``dyncrb paper`` and ``dyncrb simulate``.
+
+The CLI is thin: it parses arguments, calls the library and writes results.  Every user error
+(bad scenario value, unknown option value, missing file) is printed as one line
+``dyncrb: error: ...`` with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from dyncrb import __version__
+from dyncrb._validation import ParameterError
+
+
+def _add_scenario(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--scenario", type=Path, default=None, metavar="FILE",
+        help="scenario TOML file (default: the built-in models/starlink_phase1.toml)",
+    )
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="dyncrb",
+        description="Dynamic performance bounds for cooperative localisation of satellite "
+        "mega-constellations.",
+    )
+    parser.add_argument("--version", action="version", version=f"dyncrb {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser(
+        "paper", help="reproduce Turner & Rajan's instantaneous CRB (summary.json + figures)",
+        description="Reproduce the paper's instantaneous per-satellite CRB over the scenario's "
+        "time grid, anchorless and anchored; write DIR/summary.json, DIR/rcrb.npz and the "
+        "figures as PNG.",
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    _add_scenario(p)
+    p.add_argument("--quick", action="store_true",
+                   help="60 s steps instead of the scenario's (smoke test; figures differ)")
+    p.add_argument("--no-figures", action="store_true", help="skip rendering the PNG figures")
+    p.add_argument("--no-joint", action="store_true",
+                   help="skip the rank analysis of the joint instantaneous problem")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+    s = sub.add_parser(
+        "simulate", help="propagate the constellation and write states and elements",
+        description="Propagate every satellite over the scenario's time grid and write "
+        "positions, velocities and osculating elements: CSV (columns time_s, sat_id, x_km, "
+        "y_km, z_km, vx_km_s, vy_km_s, vz_km_s, then a_km, e, inc_deg, raan_deg, argp_deg, "
+        "nu_deg, u_deg), or NPZ / NetCDF when FILE ends in .npz / .nc.",
+    )
+    s.add_argument("--out", type=Path, required=True, metavar="FILE",
+                   help="output file (.csv, .npz or .nc)")
+    _add_scenario(s)
+    s.add_argument("--init", choices=("osculating", "mean"), default=None,
+                   help="initial states (default: the scenario's)")
+    s.add_argument("--model", choices=("numerical", "analytic"), default=None,
+                   help="propagation model (default: the scenario's)")
+    s.add_argument("--quiet", action="store_true", help="no progress output")
+    return parser
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from dyncrb.reproduction import paper_summary, run_paper
+    from dyncrb.scenario import load_scenario
+
+    t0 = time.perf_counter()
+    sc = load_scenario(args.scenario)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    res = run_paper(sc, quick=args.quick, progress=not args.quiet,
+                    joint_analysis=not args.no_joint)
+    runtime = time.perf_counter() - t0
+    summary = paper_summary(res, runtime_s=runtime)
+    _write_json(out / "summary.json", summary)
+    np.savez_compressed(
+        out / "rcrb.npz", t_s=res.t_s, sat_id=np.asarray(res.sat_ids),
+        rcrb_anchorless_m=res.rcrb_anchorless_m, rcrb_anchored_m=res.rcrb_anchored_m,
+        gs_visible_count=res.gs_visible_count,
+    )
+    if not args.no_figures:
+        from dyncrb.plotting import render_paper_figures
+
+        if not args.quiet:
+            print("rendering figures ...", file=sys.stderr, flush=True)
+        paths = render_paper_figures(res, out)
+        summary["figures"] = [p.name for p in paths]
+        summary["runtime_with_figures_s"] = time.perf_counter() - t0
+        _write_json(out / "summary.json", summary)
+    a, b = summary["anchorless"], summary["anchored"]
+    g = summary["ground"]
+    print(f"scenario {sc.name}: {res.trajectory.n_sats} satellites, {res.t_s.size} epochs")
+    print("RCRB sqrt(tr F^-1) [m]      mean    min     max")
+    print(f"  anchorless              {a['mean_m']:7.3f} {a['min_m']:7.3f} {a['max_m']:7.3f}")
+    print(f"  anchored                {b['mean_m']:7.3f} {b['min_m']:7.3f} {b['max_m']:7.3f}")
+    print(f"ground: {g['connected_sats_min']}-{g['connected_sats_max']} satellites connected, "
+          f"{g['links_mean']:.1f} links per epoch ({g['links_min']}-{g['links_max']})")
+    print(f"wrote {out / 'summary.json'} (run time {runtime:.1f} s without figures)")
+    return 0
+
+
+def _write_json(path: Path, obj: object) -> None:
+    tmp = path.with_name(path.name + ".partial")
+    tmp.write_text(json.dumps(obj, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from dyncrb._progress import Stages
+    from dyncrb.io import FORMATS, write_trajectory
+    from dyncrb.scenario import load_scenario
+    from dyncrb.simulation import propagate_scenario
+
+    if args.out.suffix.lower() not in FORMATS:
+        raise ParameterError(
+            f"--out {str(args.out)!r}: suffix must be one of {', '.join(FORMATS)}"
+        )
+    sc = load_scenario(args.scenario)
+    st = Stages(2, enabled=not args.quiet)
+    model = args.model or sc.propagation.model
+    init = "mean" if model == "analytic" else (args.init or sc.propagation.init)
+    with st.stage(f"propagating {sc.constellation.n_sats} satellites over {sc.t_s.size} "
+                  f"epochs ({model}, {init})"):
+        traj = propagate_scenario(sc, model=model, init=init)
+    attrs = {"scenario": sc.name, "epoch": sc.time.epoch, "time_scale": sc.time.scale,
+             "model": model, "init": init,
+             "frame": "CIRS of the epoch, treated as inertial (dyncrb.propagation.frames)"}
+    with st.stage(f"writing {args.out}"):
+        write_trajectory(args.out, traj, sc.constellation.sat_ids, attrs=attrs,
+                         progress=not args.quiet)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``dyncrb`` command; returns the exit code."""
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "paper":
+            return _cmd_paper(args)
+        return _cmd_simulate(args)
+    except ParameterError as exc:
+        print(f"dyncrb: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("dyncrb: interrupted (finished files are complete; partial ones end in "
+              ".partial)", file=sys.stderr)
+        return 130
+    except OSError as exc:
+        print(f"dyncrb: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

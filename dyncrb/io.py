@@ -1,0 +1,110 @@
+"""Writing trajectories (the paper's published data set) to CSV, NPZ or NetCDF.
+
+Columns / variables: ``time_s, sat_id, x_km, y_km, z_km, vx_km_s, vy_km_s, vz_km_s`` in the
+propagation frame (see :mod:`dyncrb.propagation.frames`), then the osculating elements
+``a_km, e, inc_deg, raan_deg, argp_deg, nu_deg, u_deg``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from dyncrb._validation import ParameterError
+from dyncrb.constants import GM_EARTH_M3_S2
+from dyncrb.propagation.elements import rv_to_elements
+from dyncrb.propagation.trajectory import Trajectory
+
+STATE_COLUMNS = ("x_km", "y_km", "z_km", "vx_km_s", "vy_km_s", "vz_km_s")
+ELEMENT_COLUMNS = ("a_km", "e", "inc_deg", "raan_deg", "argp_deg", "nu_deg", "u_deg")
+FORMATS = (".csv", ".npz", ".nc")
+
+
+def trajectory_table(traj: Trajectory, *, gm_m3_s2: float = GM_EARTH_M3_S2) -> np.ndarray:
+    """States and elements in output units, shape (n_times, n_sats, 13)."""
+    el = rv_to_elements(traj.r_m, traj.v_m_s, gm_m3_s2)
+    deg = np.degrees
+    return np.concatenate(
+        [traj.r_m / 1e3, traj.v_m_s / 1e3,
+         np.stack([el["a_m"] / 1e3, el["e"], deg(el["inc_rad"]), deg(el["raan_rad"]),
+                   deg(el["argp_rad"]), deg(el["nu_rad"]), deg(el["u_rad"])], -1)],
+        axis=-1,
+    )
+
+
+def write_trajectory(
+    path: str | Path, traj: Trajectory, sat_ids: Sequence[str], *, attrs: dict | None = None,
+    progress: bool = False,
+) -> Path:
+    """Write a trajectory to ``path``; the suffix picks the format (.csv, .npz or .nc).
+
+    The file is written to ``path.partial`` and renamed when complete, so an interrupted run
+    never leaves a truncated file under the final name.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in FORMATS:
+        raise ParameterError(
+            f"output suffix {path.suffix!r} is not one of {', '.join(FORMATS)}"
+        )
+    if len(sat_ids) != traj.n_sats:
+        raise ParameterError(f"sat_ids has {len(sat_ids)} ids for {traj.n_sats} satellites")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".partial")
+    table = trajectory_table(traj)
+    cols = STATE_COLUMNS + ELEMENT_COLUMNS
+    ids = np.asarray(sat_ids)
+    if suffix == ".npz":
+        with tmp.open("wb") as fh:
+            np.savez_compressed(fh, t_s=traj.t_s, sat_id=ids, columns=np.asarray(cols),
+                                data=table, **{k: str(v) for k, v in (attrs or {}).items()})
+    elif suffix == ".nc":
+        from scipy.io import netcdf_file
+
+        with netcdf_file(tmp, "w") as nc:
+            nc.createDimension("time", traj.n_times)
+            nc.createDimension("sat", traj.n_sats)
+            width = max(len(s) for s in sat_ids)
+            nc.createDimension("id_len", width)
+            v = nc.createVariable("time_s", "d", ("time",))
+            v[:] = traj.t_s
+            v.units = "s since epoch"
+            sid = nc.createVariable("sat_id", "c", ("sat", "id_len"))
+            sid[:] = np.array([list(s.ljust(width)) for s in sat_ids], dtype="S1")
+            for k, name in enumerate(cols):
+                var = nc.createVariable(name, "d", ("time", "sat"))
+                var[:] = table[:, :, k]
+            for k, val in (attrs or {}).items():
+                setattr(nc, k, str(val))
+    else:
+        _write_csv(tmp, traj, ids, table, cols, progress=progress)
+    os.replace(tmp, path)
+    return path
+
+
+def _write_csv(tmp: Path, traj: Trajectory, ids: np.ndarray, table: np.ndarray,
+               cols: tuple[str, ...], *, progress: bool) -> None:
+    fmt = ["%.10g"] * len(cols)
+    fmt[0:3] = ["%.6f"] * 3
+    fmt[3:6] = ["%.9f"] * 3
+    row_fmt = "%.1f,%s," + ",".join(fmt) + "\n"
+    it = range(traj.n_times)
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, desc="writing CSV", unit="epoch", leave=False)
+    with tmp.open("w", encoding="utf-8", newline="") as fh:
+        fh.write("time_s,sat_id," + ",".join(cols) + "\n")
+        for k in it:  # one vectorised block of n_sats rows per epoch
+            t = np.full(traj.n_sats, traj.t_s[k])
+            block = np.empty((traj.n_sats, len(cols) + 2), dtype=object)
+            block[:, 0] = t
+            block[:, 1] = ids
+            block[:, 2:] = table[k]
+            fh.write("".join(row_fmt % tuple(r) for r in block))
+
+
+__all__ = ["ELEMENT_COLUMNS", "FORMATS", "STATE_COLUMNS", "trajectory_table", "write_trajectory"]

@@ -1,0 +1,28 @@
+"""Plotting for dyncrb (matplotlib is imported only inside this subpackage).
+
+Plot functions take a matplotlib axes first, draw on it and return the artists they created;
+inputs are SI (m, s, rad) and converted to display units (km, deg) at drawing time. See
+:mod:`dyncrb.plotting.paper` for the figures of Turner & Rajan.
+"""
+
+from __future__ import annotations
+
+from dyncrb.plotting.paper import (
+    plot_ground_track,
+    plot_network_3d,
+    plot_rcrb_boxplots,
+    plot_rcrb_time,
+    plot_rcrb_vs_longitude,
+    plot_station_map,
+    render_paper_figures,
+)
+
+__all__ = [
+    "plot_ground_track",
+    "plot_network_3d",
+    "plot_rcrb_boxplots",
+    "plot_rcrb_time",
+    "plot_rcrb_vs_longitude",
+    "plot_station_map",
+    "render_paper_figures",
+]

@@ -1,0 +1,187 @@
+"""Inter-satellite link topologies and their time-varying constraints.
+
+The *+grid* topology (Bhattacherjee & Singla 2019) gives every satellite four links: its two
+in-plane neighbours and the satellites in the same slot of the two adjacent planes.  Across the
+seam from the last plane back to the first, plane ``P`` coincides with plane 0 shifted by
+``F mod S`` slots, so ``(P-1, s)`` links to ``(0, (s + F) mod S)`` (one slot for F = 1, seventeen
+for F = 39 with S = 22).
+
+Each candidate link is *active* at an epoch when it passes the physical constraints: line of
+sight above the grazing shell ``R_E + h_g`` (ionosphere, 80 km), range <= ``max_range_m``, and at
+most ``max_heads`` links per satellite (optical heads; the longest links are dropped first).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dyncrb._typing import BoolArray, FloatArray, IntArray
+from dyncrb._validation import check_int, check_range
+from dyncrb.constants import R_EARTH_EQUATORIAL_M
+from dyncrb.constellation.walker import Constellation, WalkerShell
+
+
+@dataclass(frozen=True, slots=True)
+class LinkConstraints:
+    """Physical limits of the optical inter-satellite links.
+
+    Parameters
+    ----------
+    max_heads : int
+        Optical heads (simultaneous links) per satellite, >= 0.
+    grazing_height_m : float
+        Height of the occulting shell above ``earth_radius_m`` a link must clear [m].
+    max_range_m : float
+        Longest usable link [m] (``inf``: line of sight only).
+    earth_radius_m : float
+        Radius of the spherical Earth used for occultation [m]; default the equatorial
+        radius (the paper's 5016 km line-of-sight limit at 550 km needs R = 6378 km).
+    """
+
+    max_heads: int = 4
+    grazing_height_m: float = 80e3
+    max_range_m: float = math.inf
+    earth_radius_m: float = R_EARTH_EQUATORIAL_M
+
+    def __post_init__(self) -> None:
+        check_int("max_heads", self.max_heads, low=0, high=64)
+        check_range("grazing_height_m", self.grazing_height_m, low=0.0, unit="m")
+        check_range("earth_radius_m", self.earth_radius_m, low=0.0, low_inclusive=False,
+                    unit="m")
+        if not (isinstance(self.max_range_m, float) and math.isinf(self.max_range_m)):
+            check_range("max_range_m", self.max_range_m, low=0.0, low_inclusive=False, unit="m")
+
+
+def _shell_plus_grid(sh: WalkerShell, offset: int) -> IntArray:
+    P, S = sh.n_planes, sh.sats_per_plane
+    ids = offset + np.arange(P * S).reshape(P, S)
+    pairs = []
+    if S >= 2:
+        nxt = np.roll(ids, -1, axis=1)
+        pairs.append(np.stack([ids.ravel(), nxt.ravel()], 1) if S > 2
+                     else np.stack([ids[:, 0], ids[:, 1]], 1))
+    if P >= 2:
+        pairs.append(np.stack([ids[:-1].ravel(), ids[1:].ravel()], 1))
+        if P > 2 or sh.seam_shift() != 0:
+            seam = np.roll(ids[0], -sh.seam_shift())
+            pairs.append(np.stack([ids[-1], seam], 1))
+    if not pairs:
+        return np.zeros((0, 2), dtype=np.int64)
+    links = np.concatenate(pairs).astype(np.int64)
+    links = np.sort(links, axis=1)
+    links = links[links[:, 0] != links[:, 1]]
+    _, first = np.unique(links, axis=0, return_index=True)
+    return links[np.sort(first)]
+
+
+def plus_grid_links(constellation: Constellation) -> IntArray:
+    """Candidate +grid links of every shell, shape (n_links, 2), each row ``(i, j)`` with i < j.
+
+    For Starlink Phase 1 (72 x 22) this gives 1584 in-plane and 1584 cross-plane links.
+    """
+    offsets = constellation.shell_offsets()
+    return np.concatenate(
+        [_shell_plus_grid(sh, int(offsets[k])) for k, sh in enumerate(constellation.shells)]
+    )
+
+
+def line_of_sight(
+    r1_m: FloatArray, r2_m: FloatArray, blocking_radius_m: float
+) -> BoolArray:
+    """Whether the segment r1-r2 clears a sphere of ``blocking_radius_m`` about the origin.
+
+    Shapes broadcast, (..., 3) -> (...).
+    """
+    d = r2_m - r1_m
+    dd = np.einsum("...i,...i->...", d, d)
+    s = np.clip(-np.einsum("...i,...i->...", r1_m, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    closest = r1_m + s[..., None] * d
+    return np.einsum("...i,...i->...", closest, closest) > blocking_radius_m**2
+
+
+def link_mask(
+    r_m: FloatArray, links: IntArray, constraints: LinkConstraints
+) -> tuple[BoolArray, FloatArray]:
+    """Active links at every epoch.
+
+    Parameters
+    ----------
+    r_m : ndarray, shape (n_times, n_sats, 3)
+        Positions [m].
+    links : ndarray of int, shape (n_links, 2)
+        Candidate links.
+    constraints : LinkConstraints
+        Line-of-sight, range and head limits.
+
+    Returns
+    -------
+    active : ndarray of bool, shape (n_times, n_links)
+    length_m : ndarray, shape (n_times, n_links)
+        Link lengths [m].
+    """
+    r1 = r_m[:, links[:, 0]]
+    r2 = r_m[:, links[:, 1]]
+    length = np.linalg.norm(r2 - r1, axis=-1)
+    active = line_of_sight(
+        r1, r2, constraints.earth_radius_m + constraints.grazing_height_m
+    ) & (length <= constraints.max_range_m)
+    n_sats = r_m.shape[1]
+    deg = np.zeros((active.shape[0], n_sats), dtype=np.int64)
+    for col in (0, 1):
+        np.add.at(deg, (slice(None), links[:, col]), active)
+    over = np.nonzero((deg > constraints.max_heads).any(axis=1))[0]
+    for it in over:  # rare: only epochs where some satellite has more links than heads
+        order = np.argsort(np.where(active[it], length[it], np.inf))
+        used = np.zeros(n_sats, dtype=np.int64)
+        keep = np.zeros(links.shape[0], dtype=bool)
+        for k in order:
+            if not active[it, k]:
+                break
+            i, j = links[k]
+            if used[i] < constraints.max_heads and used[j] < constraints.max_heads:
+                keep[k] = True
+                used[i] += 1
+                used[j] += 1
+        active[it] = keep
+    return active, length
+
+
+def line_of_sight_degree(
+    r_m: FloatArray, constraints: LinkConstraints, *, max_range_m: float | None = None
+) -> IntArray:
+    """Number of other satellites each satellite could see at one epoch (no head limit).
+
+    Parameters
+    ----------
+    r_m : ndarray, shape (n_sats, 3)
+        Positions at one epoch [m].
+    constraints : LinkConstraints
+        Grazing shell; its ``max_range_m`` unless ``max_range_m`` is given.
+
+    Returns
+    -------
+    ndarray of int, shape (n_sats,)
+    """
+    rmax = constraints.max_range_m if max_range_m is None else max_range_m
+    n = r_m.shape[0]
+    deg = np.zeros(n, dtype=np.int64)
+    block = constraints.earth_radius_m + constraints.grazing_height_m
+    step = max(1, 4_000_000 // max(n, 1))
+    for i0 in range(0, n, step):
+        r1 = r_m[i0 : i0 + step, None, :]
+        d = np.linalg.norm(r_m[None, :, :] - r1, axis=-1)
+        ok = line_of_sight(r1, r_m[None, :, :], block) & (d <= rmax) & (d > 0)
+        deg[i0 : i0 + step] = ok.sum(axis=1)
+    return deg
+
+
+__all__ = [
+    "LinkConstraints",
+    "line_of_sight",
+    "line_of_sight_degree",
+    "link_mask",
+    "plus_grid_links",
+]

@@ -62,7 +62,7 @@ __all__ = [
     "propagate_secular",
     "range_jacobian",
     "rcrb_from_trace",
-    "rv_to_elements",
     "run_paper",
+    "rv_to_elements",
     "scenario_geometry",
 ]

@@ -22,14 +22,19 @@ def _fmt(value: Any) -> str:
     return repr(value)
 
 
-def check_real(name: str, value: Any) -> float:
-    """Return ``value`` as a finite float or raise :class:`ParameterError`."""
+def _to_float(name: str, value: Any) -> float:
+    """``value`` as a float (possibly NaN or inf); booleans and non-numbers raise."""
     if isinstance(value, bool):
         raise ParameterError(f"{name} = {value!r} must be a real number, not a boolean")
     try:
-        x = float(value)
+        return float(value)
     except (TypeError, ValueError):
         raise ParameterError(f"{name} = {value!r} must be a real number") from None
+
+
+def check_real(name: str, value: Any) -> float:
+    """Return ``value`` as a finite float or raise :class:`ParameterError`."""
+    x = _to_float(name, value)
     if not math.isfinite(x):
         raise ParameterError(f"{name} = {_fmt(x)} must be finite")
     return x
@@ -47,6 +52,9 @@ def check_range(
 ) -> float:
     """Check that a real scalar lies in an interval and return it as float.
 
+    NaN is always rejected, and so is an infinite value unless the interval has an explicit
+    infinite, inclusive end (``high=math.inf``); the message then gives the allowed range.
+
     Parameters
     ----------
     name : str
@@ -60,9 +68,10 @@ def check_range(
     unit : str
         Unit appended to the allowed range in the message.
     """
-    x = check_real(name, value)
-    lo_ok = low is None or (x >= low if low_inclusive else x > low)
-    hi_ok = high is None or (x <= high if high_inclusive else x < high)
+    x = _to_float(name, value)
+    # an unbounded end is the open end -inf / inf; NaN fails every comparison
+    lo_ok = x > -math.inf if low is None else (x >= low if low_inclusive else x > low)
+    hi_ok = x < math.inf if high is None else (x <= high if high_inclusive else x < high)
     if lo_ok and hi_ok:
         return x
     lb = "-inf" if low is None else _fmt(float(low))

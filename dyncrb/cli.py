@@ -148,16 +148,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "paper":
             return _cmd_paper(args)
         return _cmd_simulate(args)
-    except ParameterError as exc:
-        print(f"dyncrb: error: {exc}", file=sys.stderr)
+    except (ParameterError, OSError) as exc:
+        # one line, even when the message quotes a multi-line one (e.g. astropy's)
+        print(f"dyncrb: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("dyncrb: interrupted (finished files are complete; partial ones end in "
               ".partial)", file=sys.stderr)
         return 130
-    except OSError as exc:
-        print(f"dyncrb: error: {exc}", file=sys.stderr)
-        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

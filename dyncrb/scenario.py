@@ -11,8 +11,10 @@ and the allowed range.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -80,9 +82,15 @@ class TimeGrid:
 
     def astropy_epoch(self) -> Any:
         """The epoch as ``astropy.time.Time`` (checked against the bundled IERS range)."""
+        from erfa import ErfaWarning
+
         from dyncrb.propagation.frames import parse_epoch
 
-        return parse_epoch(self.epoch, self.scale)
+        with warnings.catch_warnings():
+            # ERFA warns "dubious year" for epochs outside its leap-second table; parse_epoch
+            # rejects those with a ParameterError, which must not be preceded by a warning
+            warnings.simplefilter("ignore", ErfaWarning)
+            return parse_epoch(self.epoch, self.scale)
 
 
 @dataclass(frozen=True, slots=True)
@@ -204,7 +212,10 @@ class _Table:
         self.used.add(key)
         if key not in self.data:
             if default is ...:
-                raise ParameterError(f"{self.where}.{key} is missing (required)")
+                near = difflib.get_close_matches(key, [str(k) for k in self.data], n=3,
+                                                 cutoff=0.8)
+                hint = f"; found unknown key(s) {', '.join(near)} (a typo?)" if near else ""
+                raise ParameterError(f"{self.where}.{key} is missing (required){hint}")
             return default
         v = self.data[key]
         kinds = kind if isinstance(kind, tuple) else (kind,)
@@ -302,9 +313,8 @@ def scenario_from_dict(data: dict[str, Any], base_dir: Path | None = None,
     heads = check_int("[links].max_heads", lt.get("max_heads", int, 4), low=0, high=64)
     graze = check_range("[links].grazing_height_km", lt.get("grazing_height_km", float, 80.0),
                         low=0.0, high=min(sh.altitude_m for sh in shells) / 1e3, unit="km")
-    max_range = lt.get("max_range_km", float, math.inf)
-    if not math.isinf(max_range):
-        check_range("[links].max_range_km", max_range, low=0.0, low_inclusive=False, unit="km")
+    max_range = check_range("[links].max_range_km", lt.get("max_range_km", float, math.inf),
+                            low=0.0, low_inclusive=False, high=math.inf, unit="km")
     re_km = check_range("[links].earth_radius_km", lt.get("earth_radius_km", float, 6378.137),
                         low=1.0, high=1e5, unit="km")
     lt.finish()

@@ -141,9 +141,12 @@ def load_ground_stations(path: str | Path) -> GroundStations:
             )
         for row in reader:
             line = reader.line_num
-            if None in row or any(row.get(c) is None for c in REQUIRED_COLUMNS):
+            # DictReader pads a short row with None and collects extra fields under key None
+            n_fields = sum(v is not None for k, v in row.items() if k is not None)
+            n_fields += len(row.get(None) or ())
+            if n_fields != len(header):
                 raise ParameterError(
-                    f"{path}:{line}: row has {len(row) - (None in row)} fields, "
+                    f"{path}:{line}: row has {n_fields} fields, "
                     f"expected {len(header)} ({', '.join(header)})"
                 )
             name = row["name"].strip()

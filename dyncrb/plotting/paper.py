@@ -623,8 +623,8 @@ def render_paper_figures(result: Any, out_dir: str | Path, *, dpi: int = 120) ->
         ``rcrb_anchored_m`` (n_times, n_sats) [m], may contain inf; ``subsat_lat_rad`` and
         ``subsat_lon_rad`` (n_times, n_sats) [rad]; ``gs_visible_count`` (n_times, n_sats) int;
         ``station_lat_rad`` and ``station_lon_rad`` (n_gs,) [rad]; ``station_names`` tuple of
-        str; ``gs_coverage_radius_m`` float [m]; ``highlight_id`` str; ``box_ids`` tuple of
-        str.
+        str; ``gs_coverage_radius_m`` float [m]; ``highlight_id`` str (must be in
+        ``sat_ids``); ``box_ids`` tuple of str (ids not in ``sat_ids`` are left out).
     out_dir : str or Path
         Output folder, created if missing.
     dpi : int
@@ -667,6 +667,10 @@ def render_paper_figures(result: Any, out_dir: str | Path, *, dpi: int = 120) ->
     ax_a = fig.add_subplot(1, 2, 1, projection="3d")
     plot_network_3d(ax_a, r0, links, highlight=h,
                     title=f"(a) Full network at t = {t[0]:.0f} s ({len(ids)} satellites)")
+    p = r0[h]
+    elev_h = float(np.degrees(np.arctan2(p[2], np.hypot(p[0], p[1]))))
+    azim_h = float(np.degrees(np.arctan2(p[1], p[0])))
+    ax_a.view_init(elev=elev_h + 15.0, azim=azim_h + 25.0)  # highlight faces the viewer
     ax_b = fig.add_subplot(1, 2, 2, projection="3d")
     sub = _neighbourhood(links, h, hops=2)
     keep = np.isin(links, sub).all(axis=1)
@@ -675,10 +679,7 @@ def render_paper_figures(result: Any, out_dir: str | Path, *, dpi: int = 120) ->
     plot_network_3d(ax_b, r0[sub], remap[links[keep]], highlight=int(remap[h]),
                     earth_radius_m=None,
                     title=f"(b) Links of {hid} (red) and its 2-hop neighbourhood")
-    # look at the highlighted satellite from outside, slightly oblique
-    p = r0[h]
-    ax_b.view_init(elev=float(np.degrees(np.arctan2(p[2], np.hypot(p[0], p[1])))) + 20.0,
-                   azim=float(np.degrees(np.arctan2(p[1], p[0]))) + 20.0)
+    ax_b.view_init(elev=elev_h + 20.0, azim=azim_h + 20.0)  # from outside, slightly oblique
     _save(fig, "fig1_network_3d.png")
 
     # Fig. 2: station map.
@@ -715,14 +716,12 @@ def render_paper_figures(result: Any, out_dir: str | Path, *, dpi: int = 120) ->
     _save(fig, "fig6_rcrb_anchorless.png")
 
     # Fig. 7: box plots, anchored and anchorless.
-    box_idx = [ids.index(b) for b in result.box_ids]
+    box = {b: ids.index(b) for b in result.box_ids if b in ids}  # ids absent are skipped
     fig = Figure(figsize=(9.0, 9.0))
     ax_top, ax_bottom = fig.subplots(2, 1, sharey=True)
-    plot_rcrb_boxplots(ax_top, {b: rcrb_anch[:, i] for b, i in zip(result.box_ids, box_idx,
-                                                                    strict=True)},
+    plot_rcrb_boxplots(ax_top, {b: rcrb_anch[:, i] for b, i in box.items()},
                        title=f"(a) Anchored ({n_gs} ground stations)")
-    plot_rcrb_boxplots(ax_bottom, {b: rcrb_free[:, i] for b, i in zip(result.box_ids, box_idx,
-                                                                       strict=True)},
+    plot_rcrb_boxplots(ax_bottom, {b: rcrb_free[:, i] for b, i in box.items()},
                        title="(b) Anchorless (relative navigation)")
     fig.subplots_adjust(hspace=0.35)
     _save(fig, "fig7_boxplots.png")

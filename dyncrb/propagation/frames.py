@@ -64,13 +64,16 @@ def parse_epoch(epoch: Any, scale: str = "utc") -> Any:
 
     _offline_iers()
     try:
-        t = epoch if isinstance(epoch, Time) else Time(str(epoch), scale=scale)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # ERFA 'dubious year' for epochs outside the table
+            t = epoch if isinstance(epoch, Time) else Time(str(epoch), scale=scale)
+            mjd = float(t.utc.mjd)
     except (ValueError, TypeError) as exc:
         raise ParameterError(f"epoch = {epoch!r} is not a valid ISO-8601 time ({exc})") from None
     lo, hi = iers_range_mjd()
-    if not (lo <= t.utc.mjd <= hi):
+    if not (lo <= mjd <= hi):
         raise ParameterError(
-            f"epoch = {t.utc.isot} is outside the bundled IERS-B range "
+            f"epoch = {epoch!s} is outside the bundled IERS-B range "
             f"[MJD {lo:.0f}, MJD {hi:.0f}]; UT1 is unknown offline"
         )
     return t
@@ -145,7 +148,7 @@ __all__ = [
     "earth_rotation_angle_rad",
     "ecef_to_inertial",
     "era_series_rad",
-    "inertial_to_geodetic",
     "iers_range_mjd",
+    "inertial_to_geodetic",
     "parse_epoch",
 ]

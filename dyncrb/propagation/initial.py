@@ -117,7 +117,7 @@ def mean_element_states(
     v_out = np.empty((constellation.n_sats, 3))
     offsets = constellation.shell_offsets()
     for k, sh in enumerate(constellation.shells):
-        dense, t_node, raan_dot, u_dot, u_bar0, raan_bar0 = _reference_orbit(
+        dense, _t_node, raan_dot, u_dot, u_bar0, raan_bar0 = _reference_orbit(
             sh.semi_major_axis_m, sh.inclination_rad, gm_m3_s2, j2, radius_m
         )
         raan, u = sh.raan_u()

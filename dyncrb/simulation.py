@@ -109,7 +109,7 @@ def scenario_geometry(scenario: Scenario, trajectory: Trajectory) -> Geometry:
             max_range = max_ground_range_m(scenario.shells[0].altitude_m,
                                            scenario.ground.elevation_mask_rad,
                                            scenario.ground.earth_radius_m)
-        vis = ground_visibility(trajectory.r_m, r_gs, up,
+        vis = ground_visibility(trajectory.r_m, era, st.ecef_m(), st.up_ecef(),
                                 elevation_mask_rad=scenario.ground.elevation_mask_rad,
                                 mode=scenario.ground.visibility, max_range_m=max_range)
     else:

@@ -141,3 +141,38 @@ def test_osculating_elements_of_paper_states(starlink):
     el = rv_to_elements(r0, v0, GM_EARTH_M3_S2)
     assert_allclose(el["e"], 0.0, atol=1e-12)
     assert_allclose(np.degrees(el["inc_rad"]), 53.0, atol=1e-10)
+
+
+@pytest.mark.parametrize("mode", ["elevation", "range"])
+def test_ground_visibility_matches_brute_force(mode, rng):
+    from dyncrb.constellation import geodetic_to_ecef
+    from dyncrb.propagation.elements import rotation_z
+    from dyncrb.topology import ground_visibility
+
+    lat = rng.uniform(-1.2, 1.2, 40)
+    lon = rng.uniform(-np.pi, np.pi, 40)
+    g = geodetic_to_ecef(lat, lon, np.zeros(40))
+    up = np.stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)], -1)
+    # satellites scattered over a shell between 500 and 600 km, at 7 epochs
+    d = rng.normal(size=(7, 3000, 3))
+    r = d / np.linalg.norm(d, axis=-1, keepdims=True) * rng.uniform(6.87e6, 6.98e6, (7, 3000, 1))
+    era = rng.uniform(0, 2 * np.pi, 7)
+    mask = math.radians(40.0)
+    dmax = max_ground_range_m(550e3, mask, 6371e3)
+    got = ground_visibility(r, era, g, up, elevation_mask_rad=mask, mode=mode,
+                            max_range_m=dmax)
+    R = rotation_z(era)
+    expect = []
+    for t in range(7):
+        gi = g @ R[t].T
+        ui = up @ R[t].T
+        for s_ in range(3000):
+            for k in range(40):
+                dv = r[t, s_] - gi[k]
+                dist = np.linalg.norm(dv)
+                el_ok = dv @ ui[k] >= math.sin(mask) * dist
+                rg_ok = (dv @ ui[k] > 0) and dist <= dmax
+                if (el_ok if mode == "elevation" else rg_ok):
+                    expect.append((t, s_, k))
+    assert len(expect) > 20
+    assert sorted(zip(*[x.tolist() for x in got], strict=True)) == sorted(expect)

@@ -128,10 +128,11 @@ def link_mask(
     active = line_of_sight(
         r1, r2, constraints.earth_radius_m + constraints.grazing_height_m
     ) & (length <= constraints.max_range_m)
-    n_sats = r_m.shape[1]
-    deg = np.zeros((active.shape[0], n_sats), dtype=np.int64)
-    for col in (0, 1):
-        np.add.at(deg, (slice(None), links[:, col]), active)
+    n_t, n_sats = r_m.shape[:2]
+    ends = np.concatenate([links[:, 0], links[:, 1]])
+    flat = (np.arange(n_t)[:, None] * n_sats + ends[None, :]).ravel()
+    deg = np.bincount(flat, weights=np.concatenate([active, active], axis=1).ravel(),
+                      minlength=n_t * n_sats).reshape(n_t, n_sats)
     over = np.nonzero((deg > constraints.max_heads).any(axis=1))[0]
     for it in over:  # rare: only epochs where some satellite has more links than heads
         order = np.argsort(np.where(active[it], length[it], np.inf))

@@ -69,13 +69,13 @@ def coverage_half_angle_rad(
 
 def ground_visibility(
     r_sat_m: FloatArray,
-    r_gs_m: FloatArray,
-    up_gs: FloatArray,
+    era_rad: FloatArray,
+    gs_ecef_m: FloatArray,
+    up_ecef: FloatArray,
     *,
     elevation_mask_rad: float,
     mode: str = "elevation",
     max_range_m: float | None = None,
-    chunk: int = 64,
 ) -> tuple[IntArray, IntArray, IntArray]:
     """Which satellites each ground station sees at each epoch.
 
@@ -83,8 +83,10 @@ def ground_visibility(
     ----------
     r_sat_m : ndarray, shape (n_times, n_sats, 3)
         Satellite positions [m] in the propagation frame.
-    r_gs_m, up_gs : ndarray, shape (n_times, n_gs, 3)
-        Station positions [m] and local-up unit vectors in the same frame.
+    era_rad : ndarray, shape (n_times,)
+        Earth rotation angle at each epoch (see :mod:`dyncrb.propagation.frames`).
+    gs_ecef_m, up_ecef : ndarray, shape (n_gs, 3)
+        Earth-fixed station positions [m] and local-up unit vectors.
     elevation_mask_rad : float
         Minimum elevation [rad], in ``[0, pi/2)``.
     mode : {"elevation", "range"}
@@ -92,13 +94,17 @@ def ground_visibility(
         ``max_range_m`` and the satellite above the horizon (the paper's criterion).
     max_range_m : float, optional
         Needed in ``"range"`` mode.
-    chunk : int
-        Epochs per vectorised block (memory ~ ``chunk * n_sats * n_gs`` floats).
 
     Returns
     -------
     t_idx, sat_idx, gs_idx : ndarray of int, shape (n_visible,)
         Index triplets of the visible (epoch, satellite, station) pairs, sorted by epoch.
+
+    Notes
+    -----
+    The satellites are rotated into the Earth-fixed frame, where the stations are fixed; a k-d
+    tree of all (epoch, satellite) points returns the candidates within the largest possible
+    slant range, and the exact elevation (or range) test runs on those only.
     """
     check_range("elevation_mask_rad", elevation_mask_rad, low=0.0, high=math.pi / 2,
                 high_inclusive=False, unit="rad")
@@ -108,31 +114,42 @@ def ground_visibility(
         )
     if mode == "range" and (max_range_m is None or max_range_m <= 0):
         raise ParameterError("max_range_m must be a positive range in 'range' mode")
-    n_t = r_sat_m.shape[0]
-    sin_mask = math.sin(elevation_mask_rad)
-    out_t, out_s, out_g = [], [], []
-    # batched matrix products instead of an (n_times, n_sats, n_gs, 3) difference array:
-    # d.up = r.up - g.up and |d|^2 = |r|^2 + |g|^2 - 2 r.g
-    for t0 in range(0, n_t, chunk):
-        sl = slice(t0, min(t0 + chunk, n_t))
-        r = r_sat_m[sl]
-        g = r_gs_m[sl]
-        up = up_gs[sl]
-        up_dot = r @ up.transpose(0, 2, 1) - np.einsum("tgi,tgi->tg", g, up)[:, None, :]
-        rg = r @ g.transpose(0, 2, 1)
-        d2 = (np.einsum("tni,tni->tn", r, r)[:, :, None]
-              + np.einsum("tgi,tgi->tg", g, g)[:, None, :] - 2.0 * rg)
-        rng = np.sqrt(np.maximum(d2, 0.0))
-        if mode == "elevation":
-            vis = up_dot >= sin_mask * rng
-        else:
-            vis = (up_dot > 0.0) & (rng <= max_range_m)
-        t, s, gi = np.nonzero(vis)
-        out_t.append(t + t0)
-        out_s.append(s)
-        out_g.append(gi)
-    cat = (np.concatenate(x).astype(np.int64) for x in (out_t, out_s, out_g))
-    return tuple(cat)  # type: ignore[return-value]
+    from scipy.spatial import cKDTree
+
+    n_t, n_sats, _ = r_sat_m.shape
+    g = np.asarray(gs_ecef_m, dtype=float)
+    up = np.asarray(up_ecef, dtype=float)
+    empty = np.zeros(0, dtype=np.int64)
+    if g.shape[0] == 0 or n_t == 0:
+        return empty, empty.copy(), empty.copy()
+    # satellites in the Earth-fixed frame (rotate by -ERA about z): stations are then fixed
+    c, s = np.cos(era_rad)[:, None], np.sin(era_rad)[:, None]
+    r = r_sat_m
+    re = np.stack([c * r[..., 0] + s * r[..., 1], -s * r[..., 0] + c * r[..., 1], r[..., 2]],
+                  axis=-1).reshape(-1, 3)
+    # candidates: a satellite of radius <= r_max seen at elevation >= eps from a station of
+    # radius >= rho lies within d_max = sqrt(r_max^2 - rho^2 cos^2 eps) - rho sin eps
+    # (+1 % for the geodetic-vs-radial vertical); exact test on the candidates only
+    r_max = float(np.sqrt(np.einsum("ki,ki->k", re, re).max()))
+    rho = float(np.linalg.norm(g, axis=1).min())
+    ce, se = math.cos(elevation_mask_rad), math.sin(elevation_mask_rad)
+    d_max = 1.01 * (math.sqrt(max(r_max**2 - (rho * ce) ** 2, 0.0)) - rho * se)
+    if mode == "range":
+        d_max = min(d_max, 1.01 * float(max_range_m))
+    hits = cKDTree(re).query_ball_point(g, d_max)
+    gi = np.repeat(np.arange(g.shape[0]), [len(h) for h in hits])
+    k = np.concatenate([np.asarray(h, dtype=np.int64) for h in hits])
+    d = re[k] - g[gi]
+    rng = np.sqrt(np.einsum("ki,ki->k", d, d))
+    up_dot = np.einsum("ki,ki->k", d, up[gi])
+    if mode == "elevation":
+        ok = up_dot >= math.sin(elevation_mask_rad) * rng
+    else:
+        ok = (up_dot > 0.0) & (rng <= max_range_m)
+    k, gi = k[ok], gi[ok]
+    t_idx, s_idx = k // n_sats, k % n_sats
+    order = np.lexsort((gi, s_idx, t_idx))
+    return t_idx[order], s_idx[order], gi[order]
 
 
 __all__ = [

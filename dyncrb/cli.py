@@ -99,9 +99,11 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     a, b = summary["anchorless"], summary["anchored"]
     g = summary["ground"]
     print(f"scenario {sc.name}: {res.trajectory.n_sats} satellites, {res.t_s.size} epochs")
-    print("RCRB sqrt(tr F^-1) [m]      mean    min     max")
-    print(f"  anchorless              {a['mean_m']:7.3f} {a['min_m']:7.3f} {a['max_m']:7.3f}")
-    print(f"  anchored                {b['mean_m']:7.3f} {b['min_m']:7.3f} {b['max_m']:7.3f}")
+    print("RCRB sqrt(tr F^-1) [m]      mean    min     max  singular")
+    for label, row in (("anchorless", a), ("anchored", b)):
+        vals = " ".join("    n/a" if row[k] is None else f"{row[k]:7.3f}"
+                        for k in ("mean_m", "min_m", "max_m"))
+        print(f"  {label:22s}{vals} {row['n_singular']:9d}")
     print(f"ground: {g['connected_sats_min']}-{g['connected_sats_max']} satellites connected, "
           f"{g['links_mean']:.1f} links per epoch ({g['links_min']}-{g['links_max']})")
     print(f"wrote {out / 'summary.json'} (run time {runtime:.1f} s without figures)")

@@ -187,25 +187,41 @@ def run_paper(
     )
 
 
-def _stats(x: FloatArray) -> dict[str, float]:
+def _stats(x: FloatArray) -> dict[str, float | int | None]:
+    """Mean/min/max/median over the finite values; ``None`` where there are none."""
     fin = x[np.isfinite(x)]
+    n_sing = int(x.size - fin.size)
+    if fin.size == 0:
+        return {"mean_m": None, "min_m": None, "max_m": None, "median_m": None,
+                "n_singular": n_sing}
     return {
         "mean_m": float(fin.mean()),
         "min_m": float(fin.min()),
         "max_m": float(fin.max()),
         "median_m": float(np.median(fin)),
-        "n_singular": int(np.sum(~np.isfinite(x))),
+        "n_singular": n_sing,
     }
 
 
-def _extrema_times(t: FloatArray, x: FloatArray) -> dict[str, float]:
+def _finite_list(x: FloatArray) -> list[float | None]:
+    """JSON-ready list: ``None`` (null) where the bound is infinite (singular FIM)."""
+    return [float(v) if math.isfinite(v) else None for v in np.asarray(x, dtype=float)]
+
+
+def _extrema_times(t: FloatArray, x: FloatArray) -> dict[str, float | None]:
+    """Times of the maximum in each half of the span and of the minimum (finite values)."""
+    y = np.where(np.isfinite(x), x, np.nan)
     half = t.size // 2
-    return {
-        "peak_first_half_t_s": float(t[:half][np.argmax(x[:half])]),
-        "peak_second_half_t_s": float(t[half:][np.argmax(x[half:])]),
-        "min_t_s": float(t[np.argmin(x)]),
-        "min_m": float(np.min(x)),
-    }
+    out: dict[str, float | None] = {}
+    for key, sl in (("peak_first_half_t_s", slice(0, half)),
+                    ("peak_second_half_t_s", slice(half, None))):
+        seg = y[sl]
+        out[key] = None if np.all(np.isnan(seg)) else float(t[sl][np.nanargmax(seg)])
+    if np.all(np.isnan(y)):
+        out.update(min_t_s=None, min_m=None)
+    else:
+        out.update(min_t_s=float(t[np.nanargmin(y)]), min_m=float(np.nanmin(y)))
+    return out
 
 
 def paper_summary(res: PaperResult, *, runtime_s: float | None = None) -> dict[str, Any]:
@@ -244,16 +260,16 @@ def paper_summary(res: PaperResult, *, runtime_s: float | None = None) -> dict[s
         },
         res.highlight_id: {
             "t_s": t.tolist(),
-            "anchored_m": s_anch.tolist(),
-            "anchorless_m": s_free.tolist(),
+            "anchored_m": _finite_list(s_anch),
+            "anchorless_m": _finite_list(s_free),
             "anchored_extrema": _extrema_times(t, s_anch),
             "anchorless_extrema": _extrema_times(t, s_free),
             "gs_visible_t_s": t[counts[:, i0] > 0].tolist(),
         },
         "box_plots": {
             sid: {
-                "anchored_median_m": float(np.median(res.rcrb_anchored_m[:, k])),
-                "anchorless_median_m": float(np.median(res.rcrb_anchorless_m[:, k])),
+                "anchored_median_m": _stats(res.rcrb_anchored_m[:, k])["median_m"],
+                "anchorless_median_m": _stats(res.rcrb_anchorless_m[:, k])["median_m"],
             }
             for sid, k in ((s, sc.constellation.index(s)) for s in res.box_ids
                            if s in sc.constellation.sat_ids)
@@ -269,8 +285,8 @@ def paper_summary(res: PaperResult, *, runtime_s: float | None = None) -> dict[s
             "n_candidate_links": int(res.links.shape[0]),
             "active_links_min": int(act.sum(axis=1).min()),
             "active_links_max": int(act.sum(axis=1).max()),
-            "link_length_min_km": float(np.nanmin(length) / 1e3),
-            "link_length_max_km": float(np.nanmax(length) / 1e3),
+            "link_length_min_km": float(np.nanmin(length) / 1e3) if act.any() else None,
+            "link_length_max_km": float(np.nanmax(length) / 1e3) if act.any() else None,
             "line_of_sight_graph_t0": res.los_degree,
         },
         "joint_instantaneous": res.joint,

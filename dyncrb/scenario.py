@@ -14,7 +14,6 @@ import dataclasses
 import difflib
 import math
 import tomllib
-import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -82,15 +81,9 @@ class TimeGrid:
 
     def astropy_epoch(self) -> Any:
         """The epoch as ``astropy.time.Time`` (checked against the bundled IERS range)."""
-        from erfa import ErfaWarning
-
         from dyncrb.propagation.frames import parse_epoch
 
-        with warnings.catch_warnings():
-            # ERFA warns "dubious year" for epochs outside its leap-second table; parse_epoch
-            # rejects those with a ParameterError, which must not be preceded by a warning
-            warnings.simplefilter("ignore", ErfaWarning)
-            return parse_epoch(self.epoch, self.scale)
+        return parse_epoch(self.epoch, self.scale)
 
 
 @dataclass(frozen=True, slots=True)

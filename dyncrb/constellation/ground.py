@@ -44,6 +44,16 @@ class GroundStations:
     height_m: FloatArray
     countries: tuple[str, ...] = ()
 
+    def __eq__(self, other: object) -> bool:
+        # the generated __eq__ compares array fields with ==, which raises for n_gs > 1
+        if not isinstance(other, GroundStations):
+            return NotImplemented
+        return (self.names == other.names and self.countries == other.countries
+                and all(np.array_equal(a, b) for a, b in (
+                    (self.latitude_rad, other.latitude_rad),
+                    (self.longitude_rad, other.longitude_rad),
+                    (self.height_m, other.height_m))))
+
     @property
     def n_stations(self) -> int:
         """Number of stations."""

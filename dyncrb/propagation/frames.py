@@ -69,7 +69,10 @@ def parse_epoch(epoch: Any, scale: str = "utc") -> Any:
             t = epoch if isinstance(epoch, Time) else Time(str(epoch), scale=scale)
             mjd = float(t.utc.mjd)
     except (ValueError, TypeError) as exc:
-        raise ParameterError(f"epoch = {epoch!r} is not a valid ISO-8601 time ({exc})") from None
+        reason = " ".join(str(exc).split())[:200]
+        raise ParameterError(
+            f"epoch = {epoch!r} is not a valid ISO-8601 time ({reason})"
+        ) from None
     lo, hi = iers_range_mjd()
     if not (lo <= mjd <= hi):
         raise ParameterError(

@@ -128,7 +128,11 @@ def propagate_numerical(
     if t.size == 0:
         raise ParameterError("t_s is empty; give at least one epoch")
     if t.size > 1 and np.any(np.diff(t) <= 0):
-        raise ParameterError("t_s must be strictly increasing")
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise ParameterError(
+            f"t_s must be strictly increasing, but t_s[{k + 1}] = {t[k + 1]:g} s follows "
+            f"t_s[{k}] = {t[k]:g} s"
+        )
     rn = np.linalg.norm(r0, axis=-1)
     if np.any(rn <= radius_m * 0.5):
         i = int(np.argmin(rn))

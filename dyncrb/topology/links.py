@@ -51,8 +51,8 @@ class LinkConstraints:
         check_range("grazing_height_m", self.grazing_height_m, low=0.0, unit="m")
         check_range("earth_radius_m", self.earth_radius_m, low=0.0, low_inclusive=False,
                     unit="m")
-        if not (isinstance(self.max_range_m, float) and math.isinf(self.max_range_m)):
-            check_range("max_range_m", self.max_range_m, low=0.0, low_inclusive=False, unit="m")
+        check_range("max_range_m", self.max_range_m, low=0.0, low_inclusive=False,
+                    high=math.inf, unit="m")
 
 
 def _shell_plus_grid(sh: WalkerShell, offset: int) -> IntArray:

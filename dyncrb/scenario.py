@@ -41,7 +41,7 @@ def models_dir() -> Path:
     src = Path(__file__).resolve().parent.parent / "models"
     if (src / DEFAULT_SCENARIO).is_file():
         return src
-    return Path(str(resources.files("dyncrb._models")))
+    return Path(str(resources.files("dyncrb") / "_models"))
 
 
 def default_scenario_path() -> Path:

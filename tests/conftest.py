@@ -1,13 +1,30 @@
-"""Shared fixtures: a tiny Walker constellation and a seeded random generator."""
+"""Shared fixtures: a tiny Walker constellation, a seeded random generator and scenario variants."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from dyncrb.constellation import Constellation, WalkerShell
+from dyncrb.scenario import Scenario, default_scenario_path, load_scenario, models_dir
+
+_BASE_TEXT = default_scenario_path().read_text(encoding="utf-8")
+_STATIONS_LINE = 'stations = "starlink_ground_stations_2022.csv"'
+_STATIONS_CSV = models_dir() / "starlink_ground_stations_2022.csv"
+
+
+def _scenario_text(*replacements: tuple[str, str], stations: str | Path = _STATIONS_CSV) -> str:
+    """The built-in scenario with its stations CSV given as ``stations`` (by default the bundled
+    file by absolute path) and each ``(old, new)`` edit applied; every ``old`` must be unique."""
+    text = _BASE_TEXT.replace(_STATIONS_LINE, f"stations = '{stations}'")
+    for old, new in replacements:
+        assert text.count(old) == 1, f"{old!r} is not unique in the scenario text"
+        text = text.replace(old, new)
+    return text
 
 
 @pytest.fixture
@@ -26,3 +43,31 @@ def tiny_walker() -> Constellation:
 def starlink() -> Constellation:
     """Starlink Phase 1 as in the paper: 72 x 22, F = 1, 550 km, 53 deg."""
     return Constellation([WalkerShell(72, 22, 1, 550e3, math.radians(53.0))])
+
+
+@pytest.fixture(scope="session")
+def scenario_text() -> Callable[..., str]:
+    """``scenario_text(*(old, new), stations=...)``: the built-in scenario text, edited."""
+    return _scenario_text
+
+
+@pytest.fixture
+def write_scenario(tmp_path: Path, scenario_text: Callable[..., str]) -> Callable[..., Path]:
+    """``write_scenario(*(old, new), stations=...)``: that text written to ``scenario.toml``."""
+
+    def write(*replacements: tuple[str, str], stations: str | Path = _STATIONS_CSV) -> Path:
+        path = tmp_path / "scenario.toml"
+        path.write_text(scenario_text(*replacements, stations=stations), encoding="utf-8")
+        return path
+
+    return write
+
+
+@pytest.fixture
+def load_variant(write_scenario: Callable[..., Path]) -> Callable[..., Scenario]:
+    """``load_variant(*(old, new), stations=...)``: the written scenario variant, loaded."""
+
+    def load(*replacements: tuple[str, str], stations: str | Path = _STATIONS_CSV) -> Scenario:
+        return load_scenario(write_scenario(*replacements, stations=stations))
+
+    return load

@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -15,34 +16,31 @@ from scipy.io import netcdf_file
 
 from dyncrb.cli import main
 from dyncrb.io import ELEMENT_COLUMNS, STATE_COLUMNS
-from dyncrb.scenario import default_scenario_path, load_scenario, models_dir
+from dyncrb.scenario import load_scenario
 
-BASE_TEXT = default_scenario_path().read_text(encoding="utf-8")
-STATIONS_CSV = models_dir() / "starlink_ground_stations_2022.csv"
-STATIONS_LINE = 'stations = "starlink_ground_stations_2022.csv"'
 HEADER_START = "time_s,sat_id,x_km,y_km,z_km,vx_km_s,vy_km_s,vz_km_s"
 A_KM = 6928.137
 N_EPOCHS = 10  # 600 s at 60 s
 
 
-def scenario_text(*replacements: tuple[str, str]) -> str:
-    """The built-in scenario with the stations CSV given by absolute path and edits applied."""
-    text = BASE_TEXT.replace(STATIONS_LINE, f"stations = '{STATIONS_CSV}'")
-    for old, new in replacements:
-        assert text.count(old) == 1, f"{old!r} is not unique in the scenario text"
-        text = text.replace(old, new)
+ScenarioText = Callable[..., str]
+
+
+@pytest.fixture(scope="module")
+def small_text(scenario_text: ScenarioText) -> Callable[..., str]:
+    """``small_text(n_planes, sats_per_plane, *more)``: a small Walker shell over 600 s at 60 s
+    steps, same stations and links."""
+
+    def text(n_planes: int, sats_per_plane: int, *more: tuple[str, str]) -> str:
+        return scenario_text(
+            ("n_planes = 72", f"n_planes = {n_planes}"),
+            ("sats_per_plane = 22", f"sats_per_plane = {sats_per_plane}"),
+            ("duration_s = 5730.0", "duration_s = 600.0"),
+            ("step_s = 10.0", "step_s = 60.0"),
+            *more,
+        )
+
     return text
-
-
-def small_text(n_planes: int, sats_per_plane: int, *more: tuple[str, str]) -> str:
-    """A small Walker shell over 600 s at 60 s steps, same stations and links."""
-    return scenario_text(
-        ("n_planes = 72", f"n_planes = {n_planes}"),
-        ("sats_per_plane = 22", f"sats_per_plane = {sats_per_plane}"),
-        ("duration_s = 5730.0", "duration_s = 600.0"),
-        ("step_s = 10.0", "step_s = 60.0"),
-        *more,
-    )
 
 
 def write(path: Path, text: str) -> Path:
@@ -61,19 +59,21 @@ def one_error_line(err: str) -> str:
 
 
 @pytest.fixture(scope="module")
-def small_4x5(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def small_4x5(small_text: Callable[..., str], tmp_path_factory: pytest.TempPathFactory) -> Path:
     """4 planes x 5 satellites (Walker 20/4/1): fine for propagation (its FIMs are singular)."""
     return write(tmp_path_factory.mktemp("small") / "small_4x5.toml", small_text(4, 5))
 
 
 @pytest.fixture(scope="module")
-def small_10x10(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def small_10x10(small_text: Callable[..., str], tmp_path_factory: pytest.TempPathFactory
+                ) -> Path:
     """10 planes x 10 satellites: every satellite keeps 4 active links, all bounds finite."""
     return write(tmp_path_factory.mktemp("small") / "small_10x10.toml", small_text(10, 10))
 
 
 @pytest.fixture(scope="module")
-def bad_altitude(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def bad_altitude(scenario_text: ScenarioText, tmp_path_factory: pytest.TempPathFactory
+                 ) -> Path:
     return write(tmp_path_factory.mktemp("bad") / "bad.toml",
                  scenario_text(("altitude_km = 550.0", "altitude_km = -5.0")))
 
@@ -147,8 +147,8 @@ def test_bad_scenario_subprocess(bad_altitude: Path, tmp_path: Path) -> None:
     ],
 )
 def test_scenario_errors_are_one_line(replacement: tuple[str, str], expected: str,
-                                      tmp_path: Path, capsys: pytest.CaptureFixture[str]
-                                      ) -> None:
+                                      tmp_path: Path, scenario_text: ScenarioText,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
     path = write(tmp_path / "s.toml", scenario_text(replacement))
     assert main(["simulate", "--out", str(tmp_path / "x.csv"), "--scenario", str(path),
                  "--quiet"]) == 2
@@ -163,10 +163,10 @@ def test_missing_scenario_file(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert f"scenario file {str(missing)!r} does not exist" in line
 
 
-def test_bad_station_csv_reports_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]
-                                      ) -> None:
+def test_bad_station_csv_reports_line(tmp_path: Path, scenario_text: ScenarioText,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
     write(tmp_path / "gs.csv", "name,country,latitude_deg,longitude_deg\nA,X,1,2\nB,Y,95,3\n")
-    path = write(tmp_path / "s.toml", BASE_TEXT.replace(STATIONS_LINE, 'stations = "gs.csv"'))
+    path = write(tmp_path / "s.toml", scenario_text(stations="gs.csv"))
     assert main(["simulate", "--out", str(tmp_path / "x.csv"), "--scenario", str(path),
                  "--quiet"]) == 2
     line = one_error_line(capsys.readouterr().err)

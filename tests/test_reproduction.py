@@ -77,22 +77,16 @@ def test_ground_connectivity_is_reported(summary):
     assert gr["links_mean"] > gr["connected_sats_max"]
 
 
-def test_degenerate_constellation_reports_singular_bounds(tmp_path):
+def test_degenerate_constellation_reports_singular_bounds(tmp_path, write_scenario):
     # 4 planes x 5: the 72 deg in-plane spacing puts every in-plane link below the horizon, so
     # no anchorless FIM has full rank; the run must report that (inf -> null), not crash
     import json
 
     from dyncrb.cli import main
-    from dyncrb.scenario import models_dir
 
-    text = (models_dir() / "starlink_phase1.toml").read_text()
-    text = text.replace("n_planes = 72", "n_planes = 4").replace("sats_per_plane = 22",
-                                                                   "sats_per_plane = 5")
-    text = text.replace("duration_s = 5730.0", "duration_s = 600.0")
-    text = text.replace('stations = "starlink_ground_stations_2022.csv"',
-                        f'stations = "{models_dir() / "starlink_ground_stations_2022.csv"}"')
-    sc = tmp_path / "tiny.toml"
-    sc.write_text(text)
+    sc = write_scenario(("n_planes = 72", "n_planes = 4"),
+                        ("sats_per_plane = 22", "sats_per_plane = 5"),
+                        ("duration_s = 5730.0", "duration_s = 600.0"))
     out = tmp_path / "out"
     assert main(["paper", "--out", str(out), "--scenario", str(sc), "--quiet",
                  "--no-figures"]) == 0

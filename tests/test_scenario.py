@@ -6,6 +6,7 @@ import collections
 import dataclasses
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -24,9 +25,7 @@ from dyncrb.scenario import (
 )
 from dyncrb.topology import LinkConstraints
 
-BASE_TEXT = default_scenario_path().read_text(encoding="utf-8")
 STATIONS_CSV = models_dir() / "starlink_ground_stations_2022.csv"
-STATIONS_LINE = 'stations = "starlink_ground_stations_2022.csv"'
 GAMMA_LINE = "gamma_per_km2 = 298605.0"
 
 SECOND_SHELL = """
@@ -39,20 +38,8 @@ altitude_km = 570.0
 inclination_deg = 70.0
 """
 
-
-def scenario_text(*replacements: tuple[str, str]) -> str:
-    """The built-in scenario with the stations CSV given by absolute path and edits applied."""
-    text = BASE_TEXT.replace(STATIONS_LINE, f"stations = '{STATIONS_CSV}'")
-    for old, new in replacements:
-        assert text.count(old) == 1, f"{old!r} is not unique in the scenario text"
-        text = text.replace(old, new)
-    return text
-
-
-def load_variant(tmp_path: Path, *replacements: tuple[str, str]) -> Scenario:
-    path = tmp_path / "scenario.toml"
-    path.write_text(scenario_text(*replacements), encoding="utf-8")
-    return load_scenario(path)
+ScenarioText = Callable[..., str]
+LoadVariant = Callable[..., Scenario]
 
 
 @pytest.fixture(scope="module")
@@ -214,8 +201,8 @@ def test_with_time_validates(builtin: Scenario) -> None:
         builtin.with_time(duration_s=5.0)
 
 
-def test_two_shells(tmp_path: Path) -> None:
-    sc = load_variant(tmp_path, ("[propagation]", SECOND_SHELL + "\n[propagation]"))
+def test_two_shells(load_variant: LoadVariant) -> None:
+    sc = load_variant(("[propagation]", SECOND_SHELL + "\n[propagation]"))
     assert len(sc.shells) == 2
     second = sc.shells[1]
     assert (second.n_planes, second.sats_per_plane, second.phasing) == (10, 5, 3)
@@ -231,15 +218,15 @@ def test_two_shells(tmp_path: Path) -> None:
     assert const.mean_elements()["a_m"].shape == (1634,)
 
 
-def test_second_shell_errors_name_the_shell(tmp_path: Path) -> None:
+def test_second_shell_errors_name_the_shell(load_variant: LoadVariant) -> None:
     bad = SECOND_SHELL.replace("phasing = 3", "phasing = 10")
     with pytest.raises(ParameterError, match=r"\[shells\]\[1\]\.phasing = 10 is outside the "
                        r"allowed range \[0, 9\]"):
-        load_variant(tmp_path, ("[propagation]", bad + "\n[propagation]"))
+        load_variant(("[propagation]", bad + "\n[propagation]"))
 
 
-def test_no_stations(tmp_path: Path) -> None:
-    sc = load_variant(tmp_path, (f"stations = '{STATIONS_CSV}'", 'stations = ""'))
+def test_no_stations(load_variant: LoadVariant) -> None:
+    sc = load_variant(stations="")
     st = sc.ground.stations
     assert isinstance(st, GroundStations)
     assert st.n_stations == 0
@@ -249,7 +236,7 @@ def test_no_stations(tmp_path: Path) -> None:
     assert math.degrees(sc.ground.elevation_mask_rad) == pytest.approx(40.0)
 
 
-def test_no_ground_table(tmp_path: Path) -> None:
+def test_no_ground_table(tmp_path: Path, scenario_text: ScenarioText) -> None:
     text = scenario_text()
     text = text[: text.index("[ground]")]
     path = tmp_path / "scenario.toml"
@@ -259,31 +246,31 @@ def test_no_ground_table(tmp_path: Path) -> None:
     assert sc.ground.visibility == "elevation"
 
 
-def test_stations_relative_to_scenario_file(tmp_path: Path) -> None:
+def test_stations_relative_to_scenario_file(tmp_path: Path, load_variant: LoadVariant) -> None:
     (tmp_path / "gs.csv").write_text(
         "name,country,latitude_deg,longitude_deg\nA,X,-10.5,20.25\nB,Y,0,359\n",
         encoding="utf-8")
-    sc = load_variant(tmp_path, (f"stations = '{STATIONS_CSV}'", 'stations = "gs.csv"'))
+    sc = load_variant(stations="gs.csv")
     assert sc.ground.stations.names == ("A", "B")
     assert sc.ground.stations.countries == ("X", "Y")
     assert Path(sc.ground.path) == tmp_path.resolve() / "gs.csv"
     np.testing.assert_allclose(np.degrees(sc.ground.stations.latitude_rad), [-10.5, 0.0])
 
 
-def test_phasing_39_loads(tmp_path: Path) -> None:
-    sc = load_variant(tmp_path, ("phasing = 1  ", "phasing = 39  "))
+def test_phasing_39_loads(load_variant: LoadVariant) -> None:
+    sc = load_variant(("phasing = 1  ", "phasing = 39  "))
     sh = sc.shells[0]
     assert sh.phasing == 39
     assert sh.seam_shift() == 17
     assert sc.constellation.n_sats == 1584
 
 
-def test_phasing_71_is_the_largest(tmp_path: Path) -> None:
-    assert load_variant(tmp_path, ("phasing = 1  ", "phasing = 71  ")).shells[0].phasing == 71
+def test_phasing_71_is_the_largest(load_variant: LoadVariant) -> None:
+    assert load_variant(("phasing = 1  ", "phasing = 71  ")).shells[0].phasing == 71
 
 
-def test_range_sigma_instead_of_gamma(tmp_path: Path, builtin: Scenario) -> None:
-    sc = load_variant(tmp_path, (GAMMA_LINE, "range_sigma_m = 1.83"))
+def test_range_sigma_instead_of_gamma(load_variant: LoadVariant, builtin: Scenario) -> None:
+    sc = load_variant((GAMMA_LINE, "range_sigma_m = 1.83"))
     m = sc.measurement
     assert m.gamma_per_m2 == pytest.approx(1.0 / 1.83**2, rel=1e-15)
     assert m.gamma_gs_per_m2 == m.gamma_per_m2
@@ -291,28 +278,28 @@ def test_range_sigma_instead_of_gamma(tmp_path: Path, builtin: Scenario) -> None
     assert m.gamma_per_m2 == pytest.approx(builtin.measurement.gamma_per_m2, rel=1e-5)
 
 
-def test_gamma_and_sigma_together_rejected(tmp_path: Path) -> None:
+def test_gamma_and_sigma_together_rejected(load_variant: LoadVariant) -> None:
     with pytest.raises(
         ParameterError,
         match=r"\[measurement\] needs exactly one of gamma_per_km2 \(> 0\) or range_sigma_m",
     ):
-        load_variant(tmp_path, (GAMMA_LINE, GAMMA_LINE + "\nrange_sigma_m = 1.83"))
+        load_variant((GAMMA_LINE, GAMMA_LINE + "\nrange_sigma_m = 1.83"))
 
 
-def test_separate_ground_gamma(tmp_path: Path) -> None:
-    sc = load_variant(tmp_path, (GAMMA_LINE, GAMMA_LINE + "\ngamma_gs_per_km2 = 1000.0"))
+def test_separate_ground_gamma(load_variant: LoadVariant) -> None:
+    sc = load_variant((GAMMA_LINE, GAMMA_LINE + "\ngamma_gs_per_km2 = 1000.0"))
     assert sc.measurement.gamma_per_m2 == pytest.approx(0.298605)
     assert sc.measurement.gamma_gs_per_m2 == pytest.approx(1e-3)
 
 
-def test_integer_values_accepted_for_floats(tmp_path: Path) -> None:
-    sc = load_variant(tmp_path, ("altitude_km = 550.0", "altitude_km = 550"),
+def test_integer_values_accepted_for_floats(load_variant: LoadVariant) -> None:
+    sc = load_variant(("altitude_km = 550.0", "altitude_km = 550"),
                       ("step_s = 10.0", "step_s = 10"))
     assert sc.shells[0].altitude_m == 550e3
     assert isinstance(sc.time.step_s, float)
 
 
-def test_optional_tables_default(tmp_path: Path) -> None:
+def test_optional_tables_default(tmp_path: Path, scenario_text: ScenarioText) -> None:
     text = scenario_text()
     start, end = text.index("[propagation]"), text.index("[measurement]")
     path = tmp_path / "scenario.toml"

@@ -6,6 +6,7 @@ import copy
 import math
 import re
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -18,35 +19,17 @@ from dyncrb import ParameterError
 from dyncrb.constellation import load_ground_stations
 from dyncrb.measurement import gamma_from_sigma, sigma_from_gamma
 from dyncrb.propagation import propagate_numerical
-from dyncrb.scenario import default_scenario_path, load_scenario, models_dir, scenario_from_dict
+from dyncrb.scenario import default_scenario_path, load_scenario, scenario_from_dict
 
-BASE_TEXT = default_scenario_path().read_text(encoding="utf-8")
-STATIONS_CSV = models_dir() / "starlink_ground_stations_2022.csv"
-STATIONS_LINE = 'stations = "starlink_ground_stations_2022.csv"'
 CSV_HEADER = "name,country,latitude_deg,longitude_deg,status,source\n"
 CSV_ROWS = (
     '"North Bend, WA",USA,47.48239,-121.76233,active,test\n'
     '"Conrad, MT",USA,48.20331,-111.94528,active,test\n'
 )
 
-
-def scenario_text(*replacements: tuple[str, str]) -> str:
-    """The built-in scenario with the stations CSV given by absolute path and edits applied."""
-    text = BASE_TEXT.replace(STATIONS_LINE, f"stations = '{STATIONS_CSV}'")
-    for old, new in replacements:
-        assert text.count(old) == 1, f"{old!r} is not unique in the scenario text"
-        text = text.replace(old, new)
-    return text
-
-
-def write_scenario(tmp_path: Path, *replacements: tuple[str, str]) -> Path:
-    path = tmp_path / "scenario.toml"
-    path.write_text(scenario_text(*replacements), encoding="utf-8")
-    return path
-
-
-def load_variant(tmp_path: Path, *replacements: tuple[str, str]) -> dyncrb.Scenario:
-    return load_scenario(write_scenario(tmp_path, *replacements))
+ScenarioText = Callable[..., str]
+WriteScenario = Callable[..., Path]
+LoadVariant = Callable[..., dyncrb.Scenario]
 
 
 def write_csv(tmp_path: Path, body: str) -> Path:
@@ -66,51 +49,51 @@ def test_parameter_error_is_a_value_error() -> None:
 # --- constellation ------------------------------------------------------------------------------
 
 
-def test_negative_altitude(tmp_path: Path) -> None:
+def test_negative_altitude(load_variant: LoadVariant) -> None:
     with pytest.raises(
         ParameterError,
         match=r"\[shells\]\[0\]\.altitude_km = -5 is outside the allowed range \(0, 1e\+06\] km",
     ):
-        load_variant(tmp_path, ("altitude_km = 550.0", "altitude_km = -5.0"))
+        load_variant(("altitude_km = 550.0", "altitude_km = -5.0"))
 
 
-def test_zero_altitude(tmp_path: Path) -> None:
+def test_zero_altitude(load_variant: LoadVariant) -> None:
     with pytest.raises(ParameterError, match=r"altitude_km = 0 .*allowed range \(0, "):
-        load_variant(tmp_path, ("altitude_km = 550.0", "altitude_km = 0"))
+        load_variant(("altitude_km = 550.0", "altitude_km = 0"))
 
 
 @pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
-def test_non_finite_altitude(tmp_path: Path, value: str) -> None:
+def test_non_finite_altitude(load_variant: LoadVariant, value: str) -> None:
     with pytest.raises(
         ParameterError, match=rf"altitude_km = {value} is outside the allowed range \(0, 1e\+06\]"
     ):
-        load_variant(tmp_path, ("altitude_km = 550.0", f"altitude_km = {value}"))
+        load_variant(("altitude_km = 550.0", f"altitude_km = {value}"))
 
 
-def test_zero_planes(tmp_path: Path) -> None:
+def test_zero_planes(load_variant: LoadVariant) -> None:
     with pytest.raises(
         ParameterError, match=r"\[shells\]\[0\]\.n_planes = 0 is outside the allowed range \[1, 999\]"
     ):
-        load_variant(tmp_path, ("n_planes = 72", "n_planes = 0"))
+        load_variant(("n_planes = 72", "n_planes = 0"))
 
 
-def test_zero_sats_per_plane(tmp_path: Path) -> None:
+def test_zero_sats_per_plane(load_variant: LoadVariant) -> None:
     with pytest.raises(ParameterError, match=r"sats_per_plane = 0 .*\[1, 999\]"):
-        load_variant(tmp_path, ("sats_per_plane = 22", "sats_per_plane = 0"))
+        load_variant(("sats_per_plane = 22", "sats_per_plane = 0"))
 
 
 @pytest.mark.parametrize("phasing", [72, 73, -1])
-def test_phasing_outside_0_to_p_minus_1(tmp_path: Path, phasing: int) -> None:
+def test_phasing_outside_0_to_p_minus_1(load_variant: LoadVariant, phasing: int) -> None:
     with pytest.raises(
         ParameterError,
         match=rf"\[shells\]\[0\]\.phasing = {phasing} is outside the allowed range \[0, 71\]",
     ):
-        load_variant(tmp_path, ("phasing = 1  ", f"phasing = {phasing}  "))
+        load_variant(("phasing = 1  ", f"phasing = {phasing}  "))
 
 
-def test_inclination_outside_0_180(tmp_path: Path) -> None:
+def test_inclination_outside_0_180(load_variant: LoadVariant) -> None:
     with pytest.raises(ParameterError, match=r"inclination_deg = 200 .*\[0, 180\] deg"):
-        load_variant(tmp_path, ("inclination_deg = 53.0", "inclination_deg = 200.0"))
+        load_variant(("inclination_deg = 53.0", "inclination_deg = 200.0"))
 
 
 def test_walker_shell_direct() -> None:
@@ -138,14 +121,14 @@ def test_unknown_satellite_id() -> None:
 
 
 @pytest.mark.parametrize("mask", ["90.0", "95.0", "-1.0"])
-def test_elevation_mask_outside_0_90(tmp_path: Path, mask: str) -> None:
+def test_elevation_mask_outside_0_90(load_variant: LoadVariant, mask: str) -> None:
     value = f"{float(mask):g}"
     with pytest.raises(
         ParameterError,
         match=rf"\[ground\]\.elevation_mask_deg = {re.escape(value)} is outside the allowed "
         r"range \[0, 90\) deg",
     ):
-        load_variant(tmp_path, ("elevation_mask_deg = 40.0", f"elevation_mask_deg = {mask}"))
+        load_variant(("elevation_mask_deg = 40.0", f"elevation_mask_deg = {mask}"))
 
 
 def test_station_csv_non_numeric_latitude_line_4(tmp_path: Path) -> None:
@@ -220,18 +203,17 @@ def test_station_csv_good_rows_load(tmp_path: Path) -> None:
     np.testing.assert_allclose(np.degrees(gs.latitude_rad), [47.48239, 48.20331])
 
 
-def test_scenario_reports_bad_station_csv_with_line(tmp_path: Path) -> None:
+def test_scenario_reports_bad_station_csv_with_line(tmp_path: Path,
+                                                     write_scenario: WriteScenario) -> None:
     write_csv(tmp_path, CSV_ROWS + "Bad,USA,abc,23.0,active,test\n")
-    path = tmp_path / "scenario.toml"
-    path.write_text(BASE_TEXT.replace(STATIONS_LINE, 'stations = "stations.csv"'),
-                    encoding="utf-8")
+    path = write_scenario(stations="stations.csv")
     with pytest.raises(ParameterError, match=r"stations\.csv:4: column latitude_deg = 'abc'"):
         load_scenario(path)
 
 
-def test_scenario_stations_path_relative_to_scenario_file(tmp_path: Path) -> None:
-    path = tmp_path / "scenario.toml"
-    path.write_text(BASE_TEXT.replace(STATIONS_LINE, 'stations = "nope.csv"'), encoding="utf-8")
+def test_scenario_stations_path_relative_to_scenario_file(tmp_path: Path,
+                                                          write_scenario: WriteScenario) -> None:
+    path = write_scenario(stations="nope.csv")
     with pytest.raises(
         ParameterError,
         match=rf"ground-station file {re.escape(repr(str(tmp_path.resolve() / 'nope.csv')))} "
@@ -244,32 +226,32 @@ def test_scenario_stations_path_relative_to_scenario_file(tmp_path: Path) -> Non
 
 
 @pytest.mark.parametrize("gamma", ["0.0", "-1.0"])
-def test_gamma_not_positive_in_scenario(tmp_path: Path, gamma: str) -> None:
+def test_gamma_not_positive_in_scenario(load_variant: LoadVariant, gamma: str) -> None:
     value = f"{float(gamma):g}"
     with pytest.raises(
         ParameterError,
         match=rf"\[measurement\]\.gamma_per_km2 = {value} is outside the allowed range "
         r"\(0, inf\) 1/km\^2",
     ):
-        load_variant(tmp_path, ("gamma_per_km2 = 298605.0", f"gamma_per_km2 = {gamma}"))
+        load_variant(("gamma_per_km2 = 298605.0", f"gamma_per_km2 = {gamma}"))
 
 
-def test_range_sigma_not_positive_in_scenario(tmp_path: Path) -> None:
+def test_range_sigma_not_positive_in_scenario(load_variant: LoadVariant) -> None:
     with pytest.raises(ParameterError, match=r"range_sigma_m = 0 .*\(0, inf\) m"):
-        load_variant(tmp_path, ("gamma_per_km2 = 298605.0", "range_sigma_m = 0.0"))
+        load_variant(("gamma_per_km2 = 298605.0", "range_sigma_m = 0.0"))
 
 
-def test_gamma_gs_not_positive_in_scenario(tmp_path: Path) -> None:
+def test_gamma_gs_not_positive_in_scenario(load_variant: LoadVariant) -> None:
     with pytest.raises(ParameterError, match=r"gamma_gs_per_km2 = -3 .*\(0, inf\)"):
-        load_variant(tmp_path, ("gamma_per_km2 = 298605.0",
+        load_variant(("gamma_per_km2 = 298605.0",
                                 "gamma_per_km2 = 298605.0\ngamma_gs_per_km2 = -3.0"))
 
 
-def test_neither_gamma_nor_sigma(tmp_path: Path) -> None:
+def test_neither_gamma_nor_sigma(load_variant: LoadVariant) -> None:
     with pytest.raises(
         ParameterError, match=r"needs exactly one of gamma_per_km2 \(> 0\) or range_sigma_m"
     ):
-        load_variant(tmp_path, ("gamma_per_km2 = 298605.0", ""))
+        load_variant(("gamma_per_km2 = 298605.0", ""))
 
 
 @pytest.mark.parametrize("gamma", [0.0, -1.0, -0.0, math.nan, math.inf])
@@ -350,37 +332,37 @@ def test_propagate_numerical_shape_mismatch_and_tolerance() -> None:
 # --- scenario keys, types, time -----------------------------------------------------------------
 
 
-def test_unknown_key_typo_of_required_key(tmp_path: Path) -> None:
+def test_unknown_key_typo_of_required_key(load_variant: LoadVariant) -> None:
     with pytest.raises(
         ParameterError,
         match=r"\[shells\]\[0\]\.altitude_km is missing \(required\); "
         r"found unknown key\(s\) altitude_kms",
     ):
-        load_variant(tmp_path, ("altitude_km = 550.0", "altitude_kms = 550.0"))
+        load_variant(("altitude_km = 550.0", "altitude_kms = 550.0"))
 
 
-def test_unknown_key_typo_of_optional_key(tmp_path: Path) -> None:
+def test_unknown_key_typo_of_optional_key(load_variant: LoadVariant) -> None:
     with pytest.raises(
         ParameterError,
         match=r"\[shells\]\[0\] has unknown key\(s\) raan0_degs; allowed: .*raan0_deg",
     ):
-        load_variant(tmp_path, ("raan0_deg = 0.0", "raan0_degs = 0.0"))
+        load_variant(("raan0_deg = 0.0", "raan0_degs = 0.0"))
 
 
-def test_unknown_key_in_links(tmp_path: Path) -> None:
+def test_unknown_key_in_links(load_variant: LoadVariant) -> None:
     with pytest.raises(
         ParameterError, match=r"\[links\] has unknown key\(s\) max_head; allowed: .*max_heads"
     ):
-        load_variant(tmp_path, ("max_heads = 4 ", "max_head = 4 "))
+        load_variant(("max_heads = 4 ", "max_head = 4 "))
 
 
-def test_unknown_table(tmp_path: Path) -> None:
+def test_unknown_table(load_variant: LoadVariant) -> None:
     with pytest.raises(
         ParameterError,
         match=r"scenario file has unknown key\(s\) linkz; allowed: ground, links, measurement, "
         "propagation, scenario, shells, time",
     ):
-        load_variant(tmp_path, ("[links]", "[linkz]"))
+        load_variant(("[links]", "[linkz]"))
 
 
 @pytest.mark.parametrize(
@@ -400,9 +382,9 @@ def test_unknown_table(tmp_path: Path) -> None:
          r"\[ground\]\.visibility = 1 must be a string"),
     ],
 )
-def test_wrong_types(tmp_path: Path, old: str, new: str, pattern: str) -> None:
+def test_wrong_types(load_variant: LoadVariant, old: str, new: str, pattern: str) -> None:
     with pytest.raises(ParameterError, match=pattern):
-        load_variant(tmp_path, (old, new))
+        load_variant((old, new))
 
 
 @pytest.mark.parametrize(
@@ -417,9 +399,9 @@ def test_wrong_types(tmp_path: Path, old: str, new: str, pattern: str) -> None:
         ('scale = "utc"', 'scale = "gps"', r"\[time\]\.scale = 'gps' is not one of 'utc'"),
     ],
 )
-def test_bad_choices(tmp_path: Path, old: str, new: str, pattern: str) -> None:
+def test_bad_choices(load_variant: LoadVariant, old: str, new: str, pattern: str) -> None:
     with pytest.raises(ParameterError, match=pattern):
-        load_variant(tmp_path, (old, new))
+        load_variant((old, new))
 
 
 @pytest.mark.parametrize(
@@ -442,29 +424,29 @@ def test_bad_choices(tmp_path: Path, old: str, new: str, pattern: str) -> None:
         ("rtol = 1e-11", "rtol = 1.0", r"\[propagation\]\.rtol = 1 is outside the allowed range"),
     ],
 )
-def test_out_of_range_values(tmp_path: Path, old: str, new: str, pattern: str) -> None:
+def test_out_of_range_values(load_variant: LoadVariant, old: str, new: str, pattern: str) -> None:
     with pytest.raises(ParameterError, match=pattern):
-        load_variant(tmp_path, (old, new))
+        load_variant((old, new))
 
 
-def test_infinite_max_range_is_allowed(tmp_path: Path) -> None:
-    sc = load_variant(tmp_path, ("max_range_km = 5016.0", "max_range_km = inf"))
+def test_infinite_max_range_is_allowed(load_variant: LoadVariant) -> None:
+    sc = load_variant(("max_range_km = 5016.0", "max_range_km = inf"))
     assert sc.links.max_range_m == math.inf
 
 
 @pytest.mark.parametrize("epoch", ["1950-01-01T00:00:00", "2100-01-01T00:00:00"])
-def test_epoch_outside_bundled_iers_range(tmp_path: Path, epoch: str) -> None:
+def test_epoch_outside_bundled_iers_range(load_variant: LoadVariant, epoch: str) -> None:
     with pytest.raises(
         ParameterError,
         match=rf"epoch = {epoch} is outside the bundled IERS-B range "
         r"\[MJD \d+, MJD \d+\]",
     ):
-        load_variant(tmp_path, ('epoch = "2022-03-01T13:23:48.234"', f'epoch = "{epoch}"'))
+        load_variant(('epoch = "2022-03-01T13:23:48.234"', f'epoch = "{epoch}"'))
 
 
-def test_epoch_not_a_time(tmp_path: Path) -> None:
+def test_epoch_not_a_time(load_variant: LoadVariant) -> None:
     with pytest.raises(ParameterError, match=r"epoch = 'yesterday' is not a valid ISO-8601 time"):
-        load_variant(tmp_path, ('epoch = "2022-03-01T13:23:48.234"', 'epoch = "yesterday"'))
+        load_variant(('epoch = "2022-03-01T13:23:48.234"', 'epoch = "yesterday"'))
 
 
 @pytest.mark.parametrize("epoch", ["1950-01-01T00:00:00", "2100-01-01T00:00:00"])
@@ -476,8 +458,8 @@ def test_parse_epoch_outside_iers_range_raises_without_warning(epoch: str) -> No
         parse_epoch(epoch)
 
 
-def test_invalid_toml(tmp_path: Path) -> None:
-    path = write_scenario(tmp_path, ("altitude_km = 550.0", "altitude_km = = 550.0"))
+def test_invalid_toml(write_scenario: WriteScenario) -> None:
+    path = write_scenario(("altitude_km = 550.0", "altitude_km = = 550.0"))
     line = next(k for k, s in enumerate(path.read_text().splitlines(), 1)
                 if s.startswith("altitude_km = ="))
     with pytest.raises(
@@ -495,9 +477,10 @@ def test_missing_scenario_file(tmp_path: Path) -> None:
         load_scenario(path)
 
 
-def test_shells_missing_or_empty(tmp_path: Path) -> None:
+def test_shells_missing_or_empty(load_variant: LoadVariant,
+                                scenario_text: ScenarioText) -> None:
     with pytest.raises(ParameterError, match=r"shells is missing \(required\)"):
-        load_variant(tmp_path, ("[[shells]]", "[[shels]]"))
+        load_variant(("[[shells]]", "[[shels]]"))
     data = tomllib.loads(scenario_text())
     data["shells"] = []
     with pytest.raises(ParameterError, match=r"\[\[shells\]\] is empty; define at least one"):
@@ -506,7 +489,7 @@ def test_shells_missing_or_empty(tmp_path: Path) -> None:
 
 # --- property tests (Hypothesis) ----------------------------------------------------------------
 
-BASE_DATA = tomllib.loads(BASE_TEXT)
+BASE_DATA = tomllib.loads(default_scenario_path().read_text(encoding="utf-8"))
 BASE_DATA["ground"]["stations"] = ""  # no CSV per example: the checks under test come first
 
 

@@ -83,19 +83,58 @@ def _finite_or_nan(x: Any) -> FloatArray:
     return a
 
 
-def _setup_map_axes(ax: Any, *, coastlines: bool) -> list[Any]:
-    """Land (optional), limits, ticks, gridlines and labels of a lon/lat map in degrees."""
-    land = draw_land(ax) if coastlines else []
+def _set_title(ax: Any, title: str | None, default: str) -> None:
+    """Set the axes title: ``default`` when ``title`` is None, and no title when it is ""."""
+    if title is None:
+        title = default
+    if title:
+        ax.set_title(title)
+
+
+def _title_and_legend(ax: Any, title: str | None, default: str, **legend_kw: Any) -> Any:
+    """Set the axes title as :func:`_set_title` does and draw the legend; return the legend."""
+    _set_title(ax, title, default)
+    return ax.legend(framealpha=0.9, **legend_kw)
+
+
+def _lat_lon_deg(lat_rad: FloatArray, lon_rad: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Latitudes and longitudes [rad] as 1-D arrays of equal shape in degrees (lon not wrapped)."""
+    lat = np.degrees(np.asarray(lat_rad, dtype=float))
+    lon = np.degrees(np.asarray(lon_rad, dtype=float))
+    if lat.shape != lon.shape or lat.ndim != 1:
+        raise ValueError(f"lat_rad {lat.shape} and lon_rad {lon.shape} must be equal 1-D shapes")
+    return lat, lon
+
+
+def _setup_lon_axis(ax: Any) -> None:
+    """Limits, ticks and label of a longitude x axis in degrees."""
     ax.set_xlim(-180.0, 180.0)
-    ax.set_ylim(-90.0, 90.0)
     ax.set_xticks(np.arange(-180.0, 181.0, 60.0))
+    ax.set_xlabel("Longitude [deg]")
+
+
+def _setup_map_axes(ax: Any, *, coastlines: bool) -> dict[str, Any]:
+    """Land (optional), limits, ticks, gridlines and labels of a lon/lat map in degrees.
+
+    Returns the start of a map plot's artists dict: ``{"land": [...]}`` when land was drawn,
+    else empty.
+    """
+    land = draw_land(ax) if coastlines else []
+    _setup_lon_axis(ax)
+    ax.set_ylim(-90.0, 90.0)
     ax.set_yticks(np.arange(-90.0, 91.0, 30.0))
     ax.set_aspect("equal", adjustable="box")
     ax.grid(True, color="0.8", linewidth=0.5, linestyle=":")
     ax.set_axisbelow(True)
-    ax.set_xlabel("Longitude [deg]")
     ax.set_ylabel("Latitude [deg]")
-    return land
+    return {"land": land} if land else {}
+
+
+def _plot_wrapped(ax: Any, lon_deg: FloatArray, y: FloatArray, **plot_kw: Any) -> Any:
+    """Plot ``y`` against longitude [deg] as one line broken at the +-180 deg meridian."""
+    x, y_broken = break_at_wrap(lon_deg, y)
+    (line,) = ax.plot(x, y_broken, **plot_kw)
+    return line
 
 
 def _coverage_collection(
@@ -104,7 +143,6 @@ def _coverage_collection(
     lon_deg: FloatArray,
     radius_m: float,
     earth_radius_m: float,
-    label: str | None,
 ) -> Any:
     """Add station coverage circles (one PolyCollection) to a lon/lat map."""
     from matplotlib.collections import PolyCollection
@@ -117,10 +155,35 @@ def _coverage_collection(
         edgecolors=(0.12, 0.47, 0.71, 0.8),
         linewidths=0.6,
         zorder=2,
-        label=label,
+        label=f"coverage ({radius_m / _M_PER_KM:.0f} km radius)",
     )
     ax.add_collection(coll, autolim=False)
     return coll
+
+
+def _draw_stations(
+    ax: Any,
+    lat_deg: FloatArray,
+    lon_deg: FloatArray,
+    coverage_radius_m: float | None,
+    earth_radius_m: float,
+    label: str,
+) -> dict[str, Any]:
+    """Ground stations on a lon/lat map (wrapped lon [deg]) as triangles, with their coverage.
+
+    Returns ``{"stations": Line2D}``, with ``"coverage"`` (PolyCollection) first when
+    ``coverage_radius_m`` is given and there are stations.
+    """
+    out: dict[str, Any] = {}
+    if coverage_radius_m is not None and lat_deg.size:
+        out["coverage"] = _coverage_collection(
+            ax, lat_deg, lon_deg, coverage_radius_m, earth_radius_m
+        )
+    (out["stations"],) = ax.plot(
+        lon_deg, lat_deg, linestyle="none", marker="^", markersize=4, color=_C_STATION,
+        markeredgecolor="navy", markeredgewidth=0.4, zorder=4, label=label,
+    )
+    return out
 
 
 def plot_rcrb_time(
@@ -190,11 +253,8 @@ def plot_rcrb_time(
     ax.set_xlabel("Time [s]")
     ax.set_ylabel("RCRB [m]")
     ax.grid(True, color="0.85", linewidth=0.5)
-    if title is None:
-        title = "Instantaneous RCRB of the constellation"
-    if title:
-        ax.set_title(title)
-    out["legend"] = ax.legend(loc="upper center", ncol=3, fontsize="small", framealpha=0.9)
+    out["legend"] = _title_and_legend(ax, title, "Instantaneous RCRB of the constellation",
+                                      loc="upper center", ncol=3, fontsize="small")
     return out
 
 
@@ -241,10 +301,7 @@ def plot_rcrb_boxplots(ax: Any, data: Mapping[str, FloatArray], *,
     ax.set_xlabel("Satellite")
     ax.set_ylabel("RCRB [m]")
     ax.grid(True, axis="y", color="0.85", linewidth=0.5)
-    if title is None:
-        title = "RCRB over one orbit (whiskers: min/max)"
-    if title:
-        ax.set_title(title)
+    _set_title(ax, title, "RCRB over one orbit (whiskers: min/max)")
     return out
 
 
@@ -297,47 +354,30 @@ def plot_ground_track(
         when applicable ``"highlight"`` (Line2D), ``"stations"`` (Line2D), ``"coverage"``
         (PolyCollection), ``"land"`` (list of artists).
     """
-    lat = np.degrees(np.asarray(lat_rad, dtype=float))
-    lon = np.degrees(np.asarray(lon_rad, dtype=float))
-    if lat.shape != lon.shape or lat.ndim != 1:
-        raise ValueError(f"lat_rad {lat.shape} and lon_rad {lon.shape} must be equal 1-D shapes")
-    out: dict[str, Any] = {}
-    land = _setup_map_axes(ax, coastlines=coastlines)
-    if land:
-        out["land"] = land
+    lat, lon = _lat_lon_deg(lat_rad, lon_rad)
+    out = _setup_map_axes(ax, coastlines=coastlines)
     if station_lat_rad is not None and station_lon_rad is not None:
         s_lat = np.degrees(np.asarray(station_lat_rad, dtype=float))
         s_lon = wrap_lon_deg(np.degrees(np.asarray(station_lon_rad, dtype=float)))
-        if coverage_radius_m is not None and s_lat.size:
-            out["coverage"] = _coverage_collection(
-                ax, s_lat, s_lon, coverage_radius_m, earth_radius_m,
-                f"coverage ({coverage_radius_m / _M_PER_KM:.0f} km radius)",
-            )
-        (out["stations"],) = ax.plot(
-            s_lon, s_lat, linestyle="none", marker="^", markersize=4, color=_C_STATION,
-            markeredgecolor="navy", markeredgewidth=0.4, zorder=4, label="ground station",
-        )
-    x, y = break_at_wrap(lon, lat)
-    (out["track"],) = ax.plot(x, y, color=_C_TRACK, linewidth=1.2, zorder=3, label=label)
+        out.update(_draw_stations(ax, s_lat, s_lon, coverage_radius_m, earth_radius_m,
+                                  "ground station"))
+    out["track"] = _plot_wrapped(ax, lon, lat, color=_C_TRACK, linewidth=1.2, zorder=3,
+                                 label=label)
     if highlight_mask is not None:
         mask = np.asarray(highlight_mask, dtype=bool)
         if mask.shape != lat.shape:
             raise ValueError(f"highlight_mask shape {mask.shape} does not match {lat.shape}")
-        xh, yh = break_at_wrap(lon, np.where(mask, lat, np.nan))
-        (out["highlight"],) = ax.plot(
-            xh, yh, color=_C_IN_VIEW, linewidth=2.5, marker="o", markersize=2.5, zorder=3.5,
-            label=highlight_label,
+        out["highlight"] = _plot_wrapped(
+            ax, lon, np.where(mask, lat, np.nan), color=_C_IN_VIEW, linewidth=2.5, marker="o",
+            markersize=2.5, zorder=3.5, label=highlight_label,
         )
     if lat.size:
         (out["start"],) = ax.plot(
             wrap_lon_deg(lon[:1]), lat[:1], linestyle="none", marker="o", markersize=6,
             markerfacecolor="white", markeredgecolor=_C_TRACK, zorder=5, label="t = 0",
         )
-    if title is None:
-        title = f"Ground track of {label}"
-    if title:
-        ax.set_title(title)
-    out["legend"] = ax.legend(loc="lower left", fontsize="x-small", framealpha=0.9)
+    out["legend"] = _title_and_legend(ax, title, f"Ground track of {label}", loc="lower left",
+                                      fontsize="x-small")
     return out
 
 
@@ -401,23 +441,17 @@ def plot_rcrb_vs_longitude(
             label="constellation min–max",
         )
     if mean is not None:
-        xm, mm = break_at_wrap(lon, mean)
-        (out["mean"],) = ax.plot(
-            xm, mm, color=_C_EXTREME, linestyle="--", linewidth=1.3, label="constellation mean"
+        out["mean"] = _plot_wrapped(
+            ax, lon, mean, color=_C_EXTREME, linestyle="--", linewidth=1.3,
+            label="constellation mean",
         )
-    x, y = break_at_wrap(lon, r)
-    (out["rcrb"],) = ax.plot(x, y, color=_C_HIGHLIGHT, linewidth=1.2, label=label)
-    ax.set_xlim(-180.0, 180.0)
-    ax.set_xticks(np.arange(-180.0, 181.0, 60.0))
+    out["rcrb"] = _plot_wrapped(ax, lon, r, color=_C_HIGHLIGHT, linewidth=1.2, label=label)
+    _setup_lon_axis(ax)
     ax.set_ylim(bottom=0.0)
-    ax.set_xlabel("Longitude [deg]")
     ax.set_ylabel("RCRB [m]")
     ax.grid(True, color="0.85", linewidth=0.5)
-    if title is None:
-        title = f"RCRB of {label} against longitude"
-    if title:
-        ax.set_title(title)
-    out["legend"] = ax.legend(loc="upper right", fontsize="small", framealpha=0.9)
+    out["legend"] = _title_and_legend(ax, title, f"RCRB of {label} against longitude",
+                                      loc="upper right", fontsize="small")
     return out
 
 
@@ -458,24 +492,11 @@ def plot_station_map(
         ``"stations"`` (Line2D), ``"legend"``, and when applicable ``"coverage"``
         (PolyCollection), ``"names"`` (list of Text), ``"land"`` (list of artists).
     """
-    lat = np.degrees(np.asarray(lat_rad, dtype=float))
-    lon = wrap_lon_deg(np.degrees(np.asarray(lon_rad, dtype=float)))
-    if lat.shape != lon.shape or lat.ndim != 1:
-        raise ValueError(f"lat_rad {lat.shape} and lon_rad {lon.shape} must be equal 1-D shapes")
-    out: dict[str, Any] = {}
-    land = _setup_map_axes(ax, coastlines=coastlines)
-    if land:
-        out["land"] = land
-    if coverage_radius_m is not None and lat.size:
-        out["coverage"] = _coverage_collection(
-            ax, lat, lon, coverage_radius_m, earth_radius_m,
-            f"coverage ({coverage_radius_m / _M_PER_KM:.0f} km radius)",
-        )
-    (out["stations"],) = ax.plot(
-        lon, lat, linestyle="none", marker="^", markersize=4, color=_C_STATION,
-        markeredgecolor="navy", markeredgewidth=0.4, zorder=4,
-        label=f"ground station ({lat.size})",
-    )
+    lat, lon = _lat_lon_deg(lat_rad, lon_rad)
+    lon = wrap_lon_deg(lon)
+    out = _setup_map_axes(ax, coastlines=coastlines)
+    out.update(_draw_stations(ax, lat, lon, coverage_radius_m, earth_radius_m,
+                              f"ground station ({lat.size})"))
     if names is not None:
         if len(names) != lat.size:
             raise ValueError(f"{len(names)} names for {lat.size} stations")
@@ -486,11 +507,8 @@ def plot_station_map(
             )
             for n, x, y in zip(names, lon, lat, strict=True)
         ]
-    if title is None:
-        title = "Ground stations and coverage"
-    if title:
-        ax.set_title(title)
-    out["legend"] = ax.legend(loc="lower left", fontsize="x-small", framealpha=0.9)
+    out["legend"] = _title_and_legend(ax, title, "Ground stations and coverage",
+                                      loc="lower left", fontsize="x-small")
     return out
 
 
@@ -594,10 +612,7 @@ def plot_network_3d(
     ax.set_ylabel("y [km]")
     ax.set_zlabel("z [km]")
     ax.tick_params(labelsize="x-small")
-    if title is None:
-        title = f"{r.shape[0]} satellites, {lk.shape[0]} links"
-    if title:
-        ax.set_title(title)
+    _set_title(ax, title, f"{r.shape[0]} satellites, {lk.shape[0]} links")
     return out
 
 

@@ -7,7 +7,22 @@ inputs are SI (m, s, rad) and converted to display units (km, deg) at drawing ti
 
 from __future__ import annotations
 
-from dyncrb.plotting import paper
-from dyncrb.plotting.paper import *  # the public API of paper (its __all__), re-exported
+from dyncrb.plotting.paper import (
+    plot_ground_track,
+    plot_network_3d,
+    plot_rcrb_boxplots,
+    plot_rcrb_time,
+    plot_rcrb_vs_longitude,
+    plot_station_map,
+    render_paper_figures,
+)
 
-__all__ = list(paper.__all__)
+__all__ = [
+    "plot_ground_track",
+    "plot_network_3d",
+    "plot_rcrb_boxplots",
+    "plot_rcrb_time",
+    "plot_rcrb_vs_longitude",
+    "plot_station_map",
+    "render_paper_figures",
+]

@@ -1,0 +1,230 @@
+"""Posterior Cramér-Rao bound (PCRB) recursion for nonlinear filtering with additive noise.
+
+Model
+-----
+.. math::
+
+    \\mathbf x_{k+1} = f_k(\\mathbf x_k) + \\mathbf w_k, \\quad \\mathbf w_k \\sim N(0, Q_k);
+    \\qquad \\mathbf z_k = h_k(\\mathbf x_k) + \\mathbf v_k, \\quad \\mathbf v_k \\sim N(0, R_k).
+
+Tichavský, Muravchik & Nehorai (1998) give the information recursion
+
+.. math::
+
+    J_{k+1} = D^{22}_k - D^{21}_k (J_k + D^{11}_k)^{-1} D^{12}_k,\\quad
+    D^{11} = E[F^T Q^{-1} F],\\; D^{12} = -E[F^T] Q^{-1},\\;
+    D^{22} = Q^{-1} + E[H^T R^{-1} H],
+
+with ``F = df/dx`` and ``H = dh/dx``.  dyncrb evaluates the expectations **along the true
+trajectory** (``F`` and ``H`` at the true states instead of averaged over the state
+distribution).  This is exact for linear-Gaussian models, and for deterministic-trajectory
+problems such as orbit determination with known truth it is the standard "PCRB along the
+trajectory" (it neglects the spread of the Jacobians over the prior, which is negligible when
+the prior is small compared with the scale on which ``F`` and ``H`` vary: kilometres here).
+
+With ``F`` invertible the recursion is algebraically equal to the information-filter form
+
+.. math::
+
+    J_{k+1} = (F J_k^{-1} F^T + Q)^{-1} + H^T R^{-1} H ,
+
+which dyncrb evaluates **without inverting Q or J**: with ``M = F^{-T} J_k F^{-1}`` and any
+factor ``Q = G G^T`` (G may be rectangular or rank-deficient, Q = 0 means no G),
+
+.. math::
+
+    (M^{-1} + G G^T)^{-1} = M - M G (I + G^T M G)^{-1} G^T M .
+
+This holds for singular ``J`` (flat priors, anchorless gauge modes) and singular or zero ``Q``
+(deterministic dynamics), where the literal D-matrix form is undefined.
+
+All functions broadcast over leading axes, so one call handles every satellite of a
+constellation: ``J`` of shape (..., d, d).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dyncrb._typing import FloatArray
+from dyncrb._validation import ParameterError, check_range
+
+
+def _sym(A: FloatArray) -> FloatArray:
+    return 0.5 * (A + np.swapaxes(A, -1, -2))
+
+
+def noise_factor(Q: FloatArray, *, rtol: float = 1e-14) -> FloatArray:
+    """A factor ``G`` with ``G G^T = Q`` for a symmetric PSD ``Q`` (possibly singular).
+
+    Uses the eigen-decomposition; eigenvalues below ``rtol * max`` are dropped to zero.
+    Shape (..., d, d) -> (..., d, d).
+
+    Raises
+    ------
+    ParameterError
+        When ``Q`` has a clearly negative eigenvalue (not PSD).
+    """
+    Q = _sym(np.asarray(Q, dtype=float))
+    w, V = np.linalg.eigh(Q)
+    scale = np.max(np.abs(w), axis=-1, keepdims=True)
+    if np.any(w < -1e-10 * np.maximum(scale, 1e-300)):
+        raise ParameterError("Q has negative eigenvalues; a process-noise covariance must be "
+                             "symmetric positive semi-definite")
+    w = np.where(w > rtol * scale, w, 0.0)
+    return V * np.sqrt(w)[..., None, :]
+
+
+def white_acceleration_q(dt_s: float, q_m2_s3: float) -> FloatArray:
+    """Process noise of a continuous white acceleration on a position-velocity state.
+
+    Parameters
+    ----------
+    dt_s : float
+        Step [s] (> 0).
+    q_m2_s3 : float
+        Power spectral density of the acceleration noise on each axis [m^2/s^3] (>= 0).
+
+    Returns
+    -------
+    ndarray, shape (6, 6)
+        ``q [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]]`` for the state ``[r, v]``.
+
+    Notes
+    -----
+    This is the discretisation of ``dv/dt = a + w`` over a step short compared with the orbit
+    (the double-integrator form, Bar-Shalom et al. 2001, sec. 6.2); the coupling of the noise
+    through the gravity gradient within one step, ``O(dt^2 / T_orbit^2)``, is neglected.
+    """
+    dt = check_range("dt_s", dt_s, low=0.0, low_inclusive=False, unit="s")
+    q = check_range("q_m2_s3", q_m2_s3, low=0.0, unit="m^2/s^3")
+    block = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
+    return np.kron(block, np.eye(3))
+
+
+def white_acceleration_factor(dt_s: float, q_m2_s3: float) -> FloatArray | None:
+    """Closed-form factor ``G`` (6 x 6) of :func:`white_acceleration_q`; ``None`` for q = 0."""
+    white_acceleration_q(dt_s, q_m2_s3)  # validates
+    if q_m2_s3 == 0.0:
+        return None
+    s = np.sqrt(q_m2_s3)
+    L = s * np.array([[dt_s**1.5 / np.sqrt(3.0), 0.0],
+                      [np.sqrt(3.0) / 2.0 * dt_s**0.5, 0.5 * dt_s**0.5]])
+    return np.kron(L, np.eye(3))
+
+
+def predict_information(J: FloatArray, F: FloatArray, G: FloatArray | None = None) -> FloatArray:
+    """Information after a prediction step ``x' = F x + G n``, ``n ~ N(0, I)``.
+
+    Parameters
+    ----------
+    J : ndarray, shape (..., d, d)
+        Information before the step (may be singular).
+    F : ndarray, shape (..., d, d)
+        Transition matrix (invertible; a state-transition matrix always is).
+    G : ndarray, shape (..., d, r), optional
+        Noise factor, ``Q = G G^T``; ``None`` for deterministic dynamics.
+
+    Returns
+    -------
+    ndarray, shape (..., d, d)
+        ``(F J^{-1} F^T + Q)^{-1}`` evaluated as ``M - M G (I + G^T M G)^{-1} G^T M`` with
+        ``M = F^{-T} J F^{-1}``.
+    """
+    Ft = np.swapaxes(F, -1, -2)
+    A = np.linalg.solve(Ft, J)  # F^-T J
+    M = _sym(np.linalg.solve(Ft, np.swapaxes(A, -1, -2)))  # F^-T J F^-1
+    if G is None:
+        return M
+    MG = M @ G
+    S = np.eye(G.shape[-1]) + np.swapaxes(G, -1, -2) @ MG
+    return _sym(M - MG @ np.linalg.solve(S, np.swapaxes(MG, -1, -2)))
+
+
+def pcrb_information(
+    J0: FloatArray,
+    F: FloatArray,
+    J_meas: FloatArray,
+    G: FloatArray | None = None,
+) -> FloatArray:
+    """Run the PCRB recursion over epochs.
+
+    Parameters
+    ----------
+    J0 : ndarray, shape (..., d, d)
+        Prior information at the first epoch (``P0^{-1}``; zeros for a flat prior).
+    F : ndarray, shape (n_times - 1, ..., d, d)
+        Transition matrices from epoch k to k + 1.
+    J_meas : ndarray, shape (n_times, ..., d, d)
+        Measurement information ``H^T R^{-1} H`` at every epoch.
+    G : ndarray, shape (n_times - 1, ..., d, r) or (..., d, r), optional
+        Process-noise factors (``Q = G G^T``) per step, or one for all steps.
+
+    Returns
+    -------
+    ndarray, shape (n_times, ..., d, d)
+        ``J_k`` including the measurement of epoch k.
+    """
+    J_meas = np.asarray(J_meas, dtype=float)
+    n_t = J_meas.shape[0]
+    if F.shape[0] != n_t - 1:
+        raise ParameterError(f"F has {F.shape[0]} steps for {n_t} epochs; need n_times - 1")
+    out = np.empty(np.broadcast_shapes(J_meas.shape, (n_t, *np.shape(J0))))
+    out[0] = _sym(J0 + J_meas[0])
+    per_step = G is not None and G.ndim == F.ndim
+    for k in range(n_t - 1):  # the recursion is sequential in time; vectorised over the rest
+        Gk = None if G is None else (G[k] if per_step else G)
+        out[k + 1] = predict_information(out[k], F[k], Gk) + J_meas[k + 1]
+    return out
+
+
+def information_from_covariance(P0: FloatArray) -> FloatArray:
+    """Prior information ``P0^{-1}`` (``P0`` symmetric positive definite), shape (..., d, d)."""
+    P0 = _sym(np.asarray(P0, dtype=float))
+    try:
+        L = np.linalg.cholesky(P0)
+    except np.linalg.LinAlgError:
+        raise ParameterError("the initial covariance P0 must be symmetric positive definite "
+                             "(use a flat prior, J0 = 0, for no prior information)") from None
+    eye = np.broadcast_to(np.eye(P0.shape[-1]), P0.shape)
+    Linv = np.linalg.solve(L, eye)
+    return np.swapaxes(Linv, -1, -2) @ Linv
+
+
+def covariance_bound(J: FloatArray, *, rcond: float = 1e-12) -> tuple[FloatArray, FloatArray]:
+    """Invert information matrices (..., d, d); singular ones give ``inf`` and a flag.
+
+    The test for singularity is scale-free: ``J`` is first scaled to unit diagonal
+    (``D^{-1/2} J D^{-1/2}``, so that position and velocity units do not matter) and counts as
+    singular when the smallest eigenvalue of the scaled matrix is below ``rcond`` (or a
+    diagonal entry is not positive).
+
+    Returns
+    -------
+    P : ndarray, shape (..., d, d)
+        ``J^{-1}``; all entries ``inf`` for singular matrices.
+    singular : ndarray of bool, shape (...)
+    """
+    J = _sym(np.asarray(J, dtype=float))
+    d = np.diagonal(J, axis1=-2, axis2=-1)
+    bad_diag = np.any(~(d > 0), axis=-1)
+    s = 1.0 / np.sqrt(np.where(d > 0, d, 1.0))
+    Js = J * s[..., :, None] * s[..., None, :]
+    w = np.linalg.eigvalsh(Js)
+    singular = bad_diag | ~(w[..., 0] > rcond)
+    eye = np.eye(J.shape[-1])
+    safe = np.where(singular[..., None, None], eye, Js)
+    P = _sym(np.linalg.inv(safe)) * s[..., :, None] * s[..., None, :]
+    P = np.where(singular[..., None, None], np.inf, P)
+    return P, singular
+
+
+__all__ = [
+    "covariance_bound",
+    "information_from_covariance",
+    "noise_factor",
+    "pcrb_information",
+    "predict_information",
+    "white_acceleration_factor",
+    "white_acceleration_q",
+]

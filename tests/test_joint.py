@@ -1,0 +1,174 @@
+"""Joint and per-satellite PCRB on a small Walker shell: exact paths, orderings, gauge."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from dyncrb import ParameterError
+from dyncrb.bounds.dynamic import per_satellite_pcrb
+from dyncrb.bounds.fim import per_satellite_fim
+from dyncrb.bounds.gauge import gauge_analysis
+from dyncrb.bounds.joint import (
+    joint_pcrb_dense,
+    joint_pcrb_sparse,
+    step_transition_matrices,
+)
+from dyncrb.bounds.pcrb import (
+    covariance_bound,
+    information_from_covariance,
+    white_acceleration_factor,
+)
+from dyncrb.constellation import Constellation, WalkerShell, geodetic_to_ecef
+from dyncrb.propagation import initial_states, propagate_numerical
+from dyncrb.propagation.frames import ecef_to_inertial
+from dyncrb.topology import LinkConstraints, ground_visibility, link_mask, plus_grid_links
+
+GAMMA = 0.298605  # 1/m^2
+
+
+def _case(j2: float | None = None, duration_s: float = 1800.0, step_s: float = 60.0):
+    const = Constellation([WalkerShell(10, 10, 1, 550e3, math.radians(53.0))])
+    r0, v0 = initial_states(const, "osculating")
+    t = np.arange(0.0, duration_s, step_s)
+    kw = {} if j2 is None else {"j2": j2}
+    tr = propagate_numerical(r0, v0, t, with_stm=True, **kw)
+    links = plus_grid_links(const)
+    act, _ = link_mask(tr.r_m, links, LinkConstraints())
+    return const, t, tr, step_transition_matrices(tr.stm), links, act
+
+
+@pytest.fixture(scope="module")
+def case():
+    return _case()
+
+
+@pytest.fixture(scope="module")
+def stations(case):
+    _, t, tr, *_ = case
+    lat = np.radians([40.0, -35.0, 10.0, 55.0, -20.0, 30.0])
+    lon = np.radians([-100.0, 150.0, 20.0, -5.0, -60.0, 80.0])
+    ecef = geodetic_to_ecef(lat, lon, np.zeros(6))
+    up = ecef / np.linalg.norm(ecef, axis=1, keepdims=True)
+    era = 7.292115e-5 * t
+    vis = ground_visibility(tr.r_m, era, ecef, up, elevation_mask_rad=math.radians(10.0))
+    return vis, ecef_to_inertial(ecef, era)
+
+
+def test_sparse_equals_dense_anchored(case, stations):
+    const, t, tr, Phi, links, act = case
+    vis, r_gs = stations
+    kw = {"gs_visible": vis, "r_gs_m": r_gs}
+    sp = joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA, **kw)
+    de = joint_pcrb_dense(t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA, **kw)
+    assert np.array_equal(sp.singular, de.singular)
+    ok = ~sp.singular
+    assert ok.sum() > 20
+    assert_allclose(sp.cov[ok][..., :3, :3], de.cov[ok][..., :3, :3], rtol=1e-6,
+                    atol=1e-9 * np.abs(de.cov[ok][..., :3, :3]).max())
+
+
+def test_sparse_equals_dense_anchorless_gauge(case):
+    const, t, tr, Phi, links, act = case
+    sp = joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA,
+                           gauge="rotation_z")
+    de = joint_pcrb_dense(t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA, gauge="rotation_z")
+    ok = ~sp.singular & ~de.singular
+    assert ok[-10:].all()
+    # the weak x/y-rotation modes (scaled eigenvalues ~1e-10 of the largest) cost digits:
+    # both paths agree to the conditioning, ~1e-5
+    assert_allclose(sp.position_rcrb_m()[ok], de.position_rcrb_m()[ok], rtol=1e-4)
+    # without a gauge the anchorless absolute bound is infinite (rotation about z)
+    sp0 = joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA)
+    assert sp0.singular.all()
+    assert np.isinf(sp0.position_rcrb_m()).all()
+
+
+def test_sparse_rejects_a_weak_mode_as_gauge(case):
+    const, t, tr, Phi, links, act = case
+    with pytest.raises(ParameterError, match="not a gauge"):
+        joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA,
+                          gauge="rotations")
+
+
+@pytest.mark.parametrize("q", [0.0, 1e-10])
+def test_joint_bound_dominates_per_satellite_bound(case, stations, q):
+    # Loewner order on every satellite's position block: neighbours known is optimistic
+    const, t, tr, Phi, links, act = case
+    vis, r_gs = stations
+    G = white_acceleration_factor(60.0, q)
+    F = per_satellite_fim(tr.r_m, links, act, GAMMA, gs_visible=vis, r_gs_m=r_gs)
+    P0 = np.diag([1e6] * 3 + [1.0] * 3)  # 1 km, 1 m/s prior
+    J0 = np.broadcast_to(information_from_covariance(P0), (const.n_sats, 6, 6))
+    ps = per_satellite_pcrb(t, Phi, F, G=G, J0=J0)
+    de = joint_pcrb_dense(t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA, G_sat=G, gs_visible=vis,
+                          r_gs_m=r_gs, J0_diag=J0)
+    for k in (5, 15, len(t) - 1):
+        diff = de.cov[k, :, :3, :3] - ps.cov[k, :, :3, :3]
+        scale = np.abs(de.cov[k, :, :3, :3]).max()
+        assert np.linalg.eigvalsh(diff).min() > -1e-9 * scale
+    assert np.all(de.position_rcrb_m()[-1] > ps.position_rcrb_m()[-1])
+
+
+def test_anchored_below_anchorless_per_satellite(case, stations):
+    const, t, tr, Phi, links, act = case
+    vis, r_gs = stations
+    free = per_satellite_pcrb(t, Phi, per_satellite_fim(tr.r_m, links, act, GAMMA))
+    anch = per_satellite_pcrb(t, Phi, per_satellite_fim(tr.r_m, links, act, GAMMA,
+                                                        gs_visible=vis, r_gs_m=r_gs))
+    ok = ~free.singular & ~anch.singular
+    d = free.cov[ok] - anch.cov[ok]
+    assert np.linalg.eigvalsh(d).min() > -1e-8 * np.abs(free.cov[ok]).max()
+
+
+def test_bound_falls_as_gamma_grows(case):
+    const, t, tr, Phi, links, act = case
+    b = []
+    for g in (GAMMA, 4 * GAMMA):
+        b.append(joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, g,
+                                   gauge="rotation_z").position_rcrb_m()[-1])
+    # Q = 0 and a flat prior: J is proportional to gamma, the bound to 1/sqrt(gamma)
+    assert_allclose(b[1], b[0] / 2, rtol=1e-4)
+    G = white_acceleration_factor(60.0, 1e-10)
+    F1 = per_satellite_fim(tr.r_m, links, act, GAMMA)
+    p1 = per_satellite_pcrb(t, Phi, F1, G=G).position_rcrb_m()[-1]
+    p2 = per_satellite_pcrb(t, Phi, 4 * F1, G=G).position_rcrb_m()[-1]
+    assert np.all(p2 < p1)
+
+
+def test_no_measurements_gives_propagated_prior(case):
+    const, t, tr, Phi, links, act = case
+    P0 = np.diag([1e4, 2e4, 3e4, 1.0, 2.0, 0.5])
+    zero = np.zeros((t.size, const.n_sats, 3, 3))
+    ps = per_satellite_pcrb(t, Phi, zero, J0=information_from_covariance(P0))
+    k = t.size - 1
+    stm = tr.stm[k]
+    expect = stm @ P0 @ np.swapaxes(stm, -1, -2)
+    assert_allclose(ps.cov[k], expect, rtol=1e-7, atol=1e-9 * np.abs(expect).max())
+    assert_allclose(covariance_bound(ps.information[k])[0], expect, rtol=1e-7,
+                    atol=1e-9 * np.abs(expect).max())
+
+
+@pytest.mark.parametrize(("j2", "n_weak", "expect"),
+                         [(None, 1, ["rotation_z"]),
+                          (0.0, 3, ["rotation_x", "rotation_y", "rotation_z"])])
+def test_gauge_modes_over_one_orbit(j2, n_weak, expect):
+    # anchorless, one orbit: with J2 the weakest mode is the rotation about z; with two-body
+    # dynamics the three weakest span all three rotations; translations are observable
+    const, t, tr, Phi, links, act = _case(j2=j2, duration_s=5730.0, step_s=60.0)
+    jb = joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA,
+                           gauge="rotation_z" if n_weak == 1 else "rotations",
+                           keep_final_information=True)
+    ga = gauge_analysis(jb.final_information, tr.r_m[-1], tr.v_m_s[-1])
+    sub = ga["subspace_overlap"][f"weakest_{n_weak}"]
+    for name in expect:
+        assert sub[name] > 0.99
+    for name in ("translation_x", "translation_y", "translation_z"):
+        assert ga["subspace_overlap"]["weakest_3"][name] < 1e-3
+    if n_weak == 1:
+        assert ga["overlap"]["rotation_z"][0] > 0.99
+        # the rotations about x and y are the next, weak but observable, modes
+        assert ga["eigenvalues_rel"][1] > 1e3 * abs(ga["eigenvalues_rel"][0])

@@ -1,0 +1,134 @@
+"""The PCRB engine against the Kalman filter, batch least squares and Tichavský's D-form."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from dyncrb import ParameterError
+from dyncrb.bounds.pcrb import (
+    covariance_bound,
+    information_from_covariance,
+    noise_factor,
+    pcrb_information,
+    predict_information,
+    white_acceleration_factor,
+    white_acceleration_q,
+)
+
+
+def _linear_system(rng, n_t=30, d=4, m=2):
+    A = rng.normal(size=(d, d))
+    F = np.linalg.qr(A)[0] * 1.01 + 0.05 * rng.normal(size=(d, d))
+    H = [rng.normal(size=(m, d)) for _ in range(n_t)]
+    R = np.diag(rng.uniform(0.5, 2.0, m))
+    return F, H, R
+
+
+def test_pcrb_equals_kalman_filter_covariance(rng):
+    from filterpy.kalman import KalmanFilter
+
+    F, H, R = _linear_system(rng)
+    d, m = F.shape[0], R.shape[0]
+    Q = white_acceleration_q(1.0, 0.3)[:d, :d] + 0.01 * np.eye(d)
+    P0 = np.diag(rng.uniform(1.0, 3.0, d))
+    kf = KalmanFilter(dim_x=d, dim_z=m)
+    kf.F, kf.Q, kf.R, kf.P = F, Q, R, P0.copy()
+    P_kf = []
+    for k, Hk in enumerate(H):
+        if k:
+            kf.predict()
+        kf.H = Hk
+        kf.update(np.zeros(m))
+        P_kf.append(kf.P.copy())
+    Jm = np.stack([Hk.T @ np.linalg.inv(R) @ Hk for Hk in H])
+    J = pcrb_information(information_from_covariance(P0), np.repeat(F[None], len(H) - 1, 0),
+                         Jm, noise_factor(Q))
+    P, sing = covariance_bound(J)
+    assert not sing.any()
+    err = np.max(np.abs(P - np.stack(P_kf)) / np.abs(np.stack(P_kf)).max(axis=(1, 2))[:, None,
+                                                                                    None])
+    assert err < 1e-10
+
+
+def test_q_zero_flat_prior_equals_batch_least_squares(rng):
+    F, H, R = _linear_system(rng, n_t=12)
+    Ri = np.linalg.inv(R)
+    Jm = np.stack([Hk.T @ Ri @ Hk for Hk in H])
+    J = pcrb_information(np.zeros((4, 4)), np.repeat(F[None], 11, 0), Jm)
+    # batch LS on x_0: I0 = sum_k (H_k F^k)^T R^-1 (H_k F^k); covariance of x_k = F^k I0^-1 F^kT
+    Phi = np.eye(4)
+    I0 = np.zeros((4, 4))
+    for k, Hk in enumerate(H):
+        if k:
+            Phi = F @ Phi
+        A = Hk @ Phi
+        I0 += A.T @ Ri @ A
+    P_ls = Phi @ np.linalg.inv(I0) @ Phi.T
+    P, _ = covariance_bound(J[-1])
+    assert_allclose(P, P_ls, rtol=1e-9, atol=1e-12 * np.abs(P_ls).max())
+
+
+def test_matches_tichavsky_d_form_for_invertible_q(rng):
+    F, H, R = _linear_system(rng, n_t=15)
+    Q = white_acceleration_q(2.0, 0.1)[:4, :4] + 0.05 * np.eye(4)
+    Qi, Ri = np.linalg.inv(Q), np.linalg.inv(R)
+    J = np.eye(4) * 0.5
+    Jm = np.stack([Hk.T @ Ri @ Hk for Hk in H])
+    ours = pcrb_information(J, np.repeat(F[None], 14, 0), Jm, noise_factor(Q))
+    Jt = J + Jm[0]
+    for k in range(14):
+        D11 = F.T @ Qi @ F
+        D12 = -F.T @ Qi
+        D22 = Qi + Jm[k + 1]
+        Jt = D22 - D12.T @ np.linalg.solve(Jt + D11, D12)
+        assert_allclose(ours[k + 1], Jt, rtol=1e-9, atol=1e-12 * np.abs(Jt).max())
+
+
+def test_no_measurements_gives_propagated_prior(rng):
+    F, _, _ = _linear_system(rng, n_t=1)
+    P0 = np.diag([1.0, 2.0, 3.0, 4.0])
+    Q = 0.1 * np.eye(4)
+    J = pcrb_information(information_from_covariance(P0), np.repeat(F[None], 5, 0),
+                         np.zeros((6, 4, 4)), noise_factor(Q))
+    P = P0
+    for k in range(1, 6):
+        P = F @ P @ F.T + Q
+        assert_allclose(covariance_bound(J[k])[0], P, rtol=1e-10)
+
+
+def test_singular_q_and_singular_j_need_no_inverse(rng):
+    # Q of rank 1 and a flat prior: the literal D-form needs Q^-1 and fails; ours is finite
+    F, _, _ = _linear_system(rng, n_t=1)
+    g = rng.normal(size=(4, 1))
+    J1 = predict_information(np.zeros((4, 4)), F, g)
+    assert np.all(np.isfinite(J1))
+    assert_allclose(J1, 0.0, atol=1e-15)  # no information stays no information
+    # with information and a rank-1 noise, the result equals the covariance form
+    P0 = np.diag([1.0, 2.0, 0.5, 3.0])
+    Jp = predict_information(np.linalg.inv(P0), F, g)
+    assert_allclose(np.linalg.inv(Jp), F @ P0 @ F.T + g @ g.T, rtol=1e-10)
+
+
+def test_noise_factor_and_white_acceleration():
+    Q = white_acceleration_q(10.0, 1e-12)
+    G = white_acceleration_factor(10.0, 1e-12)
+    assert_allclose(G @ G.T, Q, rtol=1e-12, atol=1e-30)
+    assert white_acceleration_factor(10.0, 0.0) is None
+    G2 = noise_factor(Q)
+    assert_allclose(G2 @ G2.T, Q, rtol=1e-10, atol=1e-12 * np.abs(Q).max())
+    with pytest.raises(ParameterError, match="positive semi-definite"):
+        noise_factor(-np.eye(3))
+    with pytest.raises(ParameterError, match="q_m2_s3"):
+        white_acceleration_q(1.0, -1.0)
+    with pytest.raises(ParameterError, match="positive definite"):
+        information_from_covariance(np.diag([1.0, 0.0]))
+
+
+def test_batched_over_leading_axes(rng):
+    F = np.stack([_linear_system(rng, n_t=1)[0] for _ in range(3)])
+    J = np.stack([np.eye(4) * (k + 1) for k in range(3)])
+    out = predict_information(J, F)
+    for k in range(3):
+        assert_allclose(out[k], np.linalg.inv(F[k] @ np.linalg.inv(J[k]) @ F[k].T), rtol=1e-10)

@@ -32,13 +32,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg import qr
+from scipy.linalg import cho_factor, cho_solve, qr
 
 from dyncrb._typing import BoolArray, FloatArray, IntArray
 from dyncrb._validation import ParameterError
 from dyncrb.bounds.banded import CyclicBlockTridiagonal, NotPositiveDefiniteError
 from dyncrb.bounds.fim import per_satellite_fim
-from dyncrb.bounds.pcrb import covariance_bound, predict_information
+from dyncrb.bounds.pcrb import covariance_bound
 from dyncrb.constellation.walker import Constellation
 
 GAUGES = ("none", "rotation_z", "rotations")
@@ -402,15 +402,12 @@ def joint_pcrb_dense(
     L_meas = link_information_blocks(r_m, links, link_active, gamma_per_m2)
     D0 = np.zeros((n, 6, 6)) if J0_diag is None else np.asarray(J0_diag, dtype=float)
     J = joint_information_dense(D0, np.zeros((links.shape[0], 6, 6)), links)
-    Gfull = None if G_sat is None else np.kron(np.eye(n), G_sat)
     cov = np.full((n_t, n, 6, 6), np.inf)
     singular = np.zeros(n_t, dtype=bool)
     idx = np.arange(n)
     for k in range(n_t):
         if k:
-            F = np.zeros((n, 6, n, 6))
-            F[idx, :, idx, :] = Phi[k - 1]
-            J = predict_information(J, F.reshape(6 * n, 6 * n), Gfull)
+            J = _predict_dense_blockdiag(J, Phi[k - 1], G_sat)
         Dm = np.zeros((n, 6, 6))
         Dm[:, :3, :3] = D_meas[k]
         Lm = np.zeros((links.shape[0], 6, 6))
@@ -433,6 +430,25 @@ def joint_pcrb_dense(
             progress(k + 1, n_t)
     return JointBound(t_s=np.asarray(t_s, dtype=float), cov=cov, gauge=gauge,
                       singular=singular, final_information=J)
+
+
+def _predict_dense_blockdiag(J: FloatArray, Phi: FloatArray, G_sat: FloatArray | None
+                             ) -> FloatArray:
+    """:func:`~dyncrb.bounds.pcrb.predict_information` for a block-diagonal F and G."""
+    n = Phi.shape[0]
+    Pinv = np.linalg.inv(Phi)  # (n, 6, 6)
+    J4 = J.reshape(n, 6, n, 6)
+    M = np.einsum("iab,iajc,jcd->ibjd", Pinv, J4, Pinv, optimize=True).reshape(6 * n, 6 * n)
+    M = 0.5 * (M + M.T)
+    if G_sat is None:
+        return M
+    r = G_sat.shape[1]
+    MG = np.einsum("iajb,bc->iajc", M.reshape(n, 6, n, 6), G_sat).reshape(6 * n, n * r)
+    S = np.eye(n * r) + np.einsum("ab,iajc->ibjc", G_sat, MG.reshape(n, 6, n, r)).reshape(
+        n * r, n * r)
+    X = cho_solve(cho_factor(0.5 * (S + S.T)), MG.T)
+    out = M - MG @ X
+    return 0.5 * (out + out.T)
 
 
 __all__ = [

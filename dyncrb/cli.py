@@ -1,4 +1,4 @@
-"""Command-line interface: ``dyncrb paper`` and ``dyncrb simulate``.
+"""Command-line interface: ``dyncrb paper``, ``dyncrb study ...`` and ``dyncrb simulate``.
 
 The CLI is thin: it parses arguments, calls the library and writes results.  Every user error
 (bad scenario value, unknown option value, missing file) is printed as one line
@@ -48,6 +48,35 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-joint", action="store_true",
                    help="skip the rank analysis of the joint instantaneous problem")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+
+    st = sub.add_parser(
+        "study", help="study scripts (static-vs-dynamic)",
+        description="Studies comparing bounds; each writes DIR/summary.json and figures.",
+    )
+    st_sub = st.add_subparsers(dest="study", metavar="STUDY", required=True)
+    sd = st_sub.add_parser(
+        "static-vs-dynamic",
+        help="instantaneous CRB vs per-satellite PCRB vs joint PCRB, anchored and anchorless",
+        description="Compare the paper's instantaneous per-satellite bound with the posterior "
+        "CRB (two-body + J2), per satellite and jointly over the constellation, anchored and "
+        "anchorless, with a sweep over the white-acceleration intensity q.",
+    )
+    sd.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    _add_scenario(sd)
+    sd.add_argument("--orbits", type=float, default=1.0, help="span in orbits (default 1)")
+    sd.add_argument("--q", type=float, nargs="+", default=[0.0, 1e-8, 1e-6],
+                    metavar="Q_M2_S3",
+                    help="white-acceleration PSDs [m^2/s^3] (default: 0 1e-8 1e-6)")
+    sd.add_argument("--dense-planes", type=int, default=6,
+                    help="planes of the sub-constellation for the dense joint PCRB with q > 0")
+    sd.add_argument("--dense-step-s", type=float, default=60.0,
+                    help="time step of the sub-constellation runs [s] (default 60)")
+    sd.add_argument("--gauge-on", choices=("full", "sub", "none"), default="full",
+                    help="where to run the eigen-analysis (default: full constellation)")
+    sd.add_argument("--quick", action="store_true",
+                    help="120 s steps, 4-plane sub-constellation at 240 s, gauge on the sub")
+    sd.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    sd.add_argument("--quiet", action="store_true", help="no progress output")
 
     s = sub.add_parser(
         "simulate", help="propagate the constellation and write states and elements",
@@ -110,6 +139,44 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from dyncrb.comparison import run_static_vs_dynamic, static_vs_dynamic_summary
+    from dyncrb.scenario import load_scenario
+
+    t0 = time.perf_counter()
+    sc = load_scenario(args.scenario)
+    planes, step_sub, gauge_on = args.dense_planes, args.dense_step_s, args.gauge_on
+    if args.quick:
+        sc = sc.with_time(step_s=max(120.0, sc.time.step_s))
+        planes, step_sub, gauge_on = min(planes, 4), max(240.0, sc.time.step_s), "sub"
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    res = run_static_vs_dynamic(sc, orbits=args.orbits, q_values=tuple(args.q),
+                                dense_planes=planes, dense_step_s=step_sub,
+                                gauge_analysis_on=gauge_on, progress=not args.quiet)
+    summary = static_vs_dynamic_summary(res, sc)
+    summary["runtime_s"] = time.perf_counter() - t0
+    _write_json(out / "summary.json", summary)
+    if not args.no_figures:
+        from dyncrb.plotting import render_static_vs_dynamic_figures
+
+        summary["figures"] = [p.name for p in render_static_vs_dynamic_figures(res, out)]
+        _write_json(out / "summary.json", summary)
+    print(f"{'bound after the last epoch, mean [m]':40s} {'anchored':>10s} {'anchorless':>11s}")
+    rows = [("instantaneous (paper; orbit mean)", summary["instantaneous"])]
+    rows += [(f"per-satellite PCRB, q = {q}", v) for q, v in
+             summary["per_satellite_pcrb"].items()]
+    rows.append(("joint PCRB, q = 0 (anchorless: relative)", summary["joint_pcrb_q0"]))
+    for label, v in rows:
+        cells = []
+        for case in ("anchored", "anchorless"):
+            m = v[case]["mean_m"]
+            cells.append("n/a" if m is None else f"{m:.3f}")
+        print(f"{label:40s} {cells[0]:>10s} {cells[1]:>11s}")
+    print(f"wrote {out / 'summary.json'} ({summary['runtime_s']:.1f} s)")
+    return 0
+
+
 def _write_json(path: Path, obj: object) -> None:
     tmp = path.with_name(path.name + ".partial")
     tmp.write_text(json.dumps(obj, indent=2, allow_nan=False) + "\n", encoding="utf-8")
@@ -149,6 +216,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "paper":
             return _cmd_paper(args)
+        if args.command == "study":
+            return _cmd_study(args)
         return _cmd_simulate(args)
     except (ParameterError, OSError) as exc:
         # one line, even when the message quotes a multi-line one (e.g. astropy's)

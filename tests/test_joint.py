@@ -114,7 +114,7 @@ def test_joint_bound_dominates_per_satellite_bound(case, stations, q):
 
 
 def test_anchored_below_anchorless_per_satellite(case, stations):
-    const, t, tr, Phi, links, act = case
+    _const, t, tr, Phi, links, act = case
     vis, r_gs = stations
     free = per_satellite_pcrb(t, Phi, per_satellite_fim(tr.r_m, links, act, GAMMA))
     anch = per_satellite_pcrb(t, Phi, per_satellite_fim(tr.r_m, links, act, GAMMA,
@@ -140,7 +140,7 @@ def test_bound_falls_as_gamma_grows(case):
 
 
 def test_no_measurements_gives_propagated_prior(case):
-    const, t, tr, Phi, links, act = case
+    const, t, tr, Phi, _links, _act = case
     P0 = np.diag([1e4, 2e4, 3e4, 1.0, 2.0, 0.5])
     zero = np.zeros((t.size, const.n_sats, 3, 3))
     ps = per_satellite_pcrb(t, Phi, zero, J0=information_from_covariance(P0))

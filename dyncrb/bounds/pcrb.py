@@ -113,7 +113,8 @@ def white_acceleration_factor(dt_s: float, q_m2_s3: float) -> FloatArray | None:
     return np.kron(L, np.eye(3))
 
 
-def predict_information(J: FloatArray, F: FloatArray, G: FloatArray | None = None) -> FloatArray:
+def predict_information(J: FloatArray, F: FloatArray, G: FloatArray | None = None, *,
+                        F_inv: FloatArray | None = None) -> FloatArray:
     """Information after a prediction step ``x' = F x + G n``, ``n ~ N(0, I)``.
 
     Parameters
@@ -124,6 +125,8 @@ def predict_information(J: FloatArray, F: FloatArray, G: FloatArray | None = Non
         Transition matrix (invertible; a state-transition matrix always is).
     G : ndarray, shape (..., d, r), optional
         Noise factor, ``Q = G G^T``; ``None`` for deterministic dynamics.
+    F_inv : ndarray, shape (..., d, d), optional
+        ``F^{-1}`` if already known (saves two solves).
 
     Returns
     -------
@@ -131,9 +134,12 @@ def predict_information(J: FloatArray, F: FloatArray, G: FloatArray | None = Non
         ``(F J^{-1} F^T + Q)^{-1}`` evaluated as ``M - M G (I + G^T M G)^{-1} G^T M`` with
         ``M = F^{-T} J F^{-1}``.
     """
-    Ft = np.swapaxes(F, -1, -2)
-    A = np.linalg.solve(Ft, J)  # F^-T J
-    M = _sym(np.linalg.solve(Ft, np.swapaxes(A, -1, -2)))  # F^-T J F^-1
+    if F_inv is None:
+        Ft = np.swapaxes(F, -1, -2)
+        A = np.linalg.solve(Ft, J)  # F^-T J
+        M = _sym(np.linalg.solve(Ft, np.swapaxes(A, -1, -2)))  # F^-T J F^-1
+    else:
+        M = _sym(np.swapaxes(F_inv, -1, -2) @ J @ F_inv)
     if G is None:
         return M
     MG = M @ G
@@ -172,9 +178,10 @@ def pcrb_information(
     out = np.empty(np.broadcast_shapes(J_meas.shape, (n_t, *np.shape(J0))))
     out[0] = _sym(J0 + J_meas[0])
     per_step = G is not None and G.ndim == F.ndim
+    F_inv = np.linalg.inv(F)  # all steps in one batched call
     for k in range(n_t - 1):  # the recursion is sequential in time; vectorised over the rest
         Gk = None if G is None else (G[k] if per_step else G)
-        out[k + 1] = predict_information(out[k], F[k], Gk) + J_meas[k + 1]
+        out[k + 1] = predict_information(out[k], F[k], Gk, F_inv=F_inv[k]) + J_meas[k + 1]
     return out
 
 
@@ -191,13 +198,42 @@ def information_from_covariance(P0: FloatArray) -> FloatArray:
     return np.swapaxes(Linv, -1, -2) @ Linv
 
 
+def _small_cholesky_inverse(A: FloatArray, rcond: float) -> tuple[FloatArray, FloatArray]:
+    """Inverse of a stack of small SPD matrices by a column-vectorised Cholesky.
+
+    Returns ``(A^{-1}, singular)``; a matrix is singular when a pivot squared falls below
+    ``rcond`` (``A`` has unit diagonal here, so pivots are scale-free).
+    """
+    d = A.shape[-1]
+    L = np.zeros_like(A)
+    singular = np.zeros(A.shape[:-2], dtype=bool)
+    for j in range(d):
+        piv = A[..., j, j] - np.einsum("...k,...k->...", L[..., j, :j], L[..., j, :j])
+        bad = ~(piv > rcond)
+        singular |= bad
+        lj = np.sqrt(np.where(bad, 1.0, piv))
+        L[..., j, j] = lj
+        if j + 1 < d:
+            col = A[..., j + 1 :, j] - np.einsum("...ik,...k->...i", L[..., j + 1 :, :j],
+                                                 L[..., j, :j])
+            L[..., j + 1 :, j] = col / lj[..., None]
+    # invert the lower-triangular factor column by column, then A^-1 = L^-T L^-1
+    Linv = np.zeros_like(A)
+    eye = np.eye(d)
+    for i in range(d):  # forward substitution, one row of L^-1 at a time
+        acc = eye[i] - np.einsum("...k,...kj->...j", L[..., i, :i], Linv[..., :i, :])
+        Linv[..., i, :] = acc / L[..., i, i, None]
+    return np.swapaxes(Linv, -1, -2) @ Linv, singular
+
+
 def covariance_bound(J: FloatArray, *, rcond: float = 1e-12) -> tuple[FloatArray, FloatArray]:
     """Invert information matrices (..., d, d); singular ones give ``inf`` and a flag.
 
     The test for singularity is scale-free: ``J`` is first scaled to unit diagonal
-    (``D^{-1/2} J D^{-1/2}``, so that position and velocity units do not matter) and counts as
-    singular when the smallest eigenvalue of the scaled matrix is below ``rcond`` (or a
-    diagonal entry is not positive).
+    (``D^{-1/2} J D^{-1/2}``, so that position and velocity units do not matter).  For small
+    matrices (d <= 8, the per-satellite case) a column-vectorised Cholesky is used and a
+    matrix counts as singular when a squared pivot of the scaled matrix is below ``rcond``;
+    for larger ones, when the smallest eigenvalue of the scaled matrix is.
 
     Returns
     -------
@@ -210,11 +246,16 @@ def covariance_bound(J: FloatArray, *, rcond: float = 1e-12) -> tuple[FloatArray
     bad_diag = np.any(~(d > 0), axis=-1)
     s = 1.0 / np.sqrt(np.where(d > 0, d, 1.0))
     Js = J * s[..., :, None] * s[..., None, :]
-    w = np.linalg.eigvalsh(Js)
-    singular = bad_diag | ~(w[..., 0] > rcond)
     eye = np.eye(J.shape[-1])
-    safe = np.where(singular[..., None, None], eye, Js)
-    P = _sym(np.linalg.inv(safe)) * s[..., :, None] * s[..., None, :]
+    if J.shape[-1] <= 8:
+        Js = np.where(bad_diag[..., None, None], eye, Js)
+        Pi, sing = _small_cholesky_inverse(Js, rcond)
+        singular = bad_diag | sing
+    else:
+        w = np.linalg.eigvalsh(Js)
+        singular = bad_diag | ~(w[..., 0] > rcond)
+        Pi = np.linalg.inv(np.where(singular[..., None, None], eye, Js))
+    P = _sym(Pi) * s[..., :, None] * s[..., None, :]
     P = np.where(singular[..., None, None], np.inf, P)
     return P, singular
 

@@ -7,6 +7,12 @@ inputs are SI (m, s, rad) and converted to display units (km, deg) at drawing ti
 
 from __future__ import annotations
 
+from dyncrb.plotting.dynamic import (
+    plot_bounds_vs_time,
+    plot_eigen_spectrum,
+    plot_ratio_vs_time,
+    render_static_vs_dynamic_figures,
+)
 from dyncrb.plotting.paper import (
     plot_ground_track,
     plot_network_3d,
@@ -18,11 +24,15 @@ from dyncrb.plotting.paper import (
 )
 
 __all__ = [
+    "plot_bounds_vs_time",
+    "plot_eigen_spectrum",
     "plot_ground_track",
     "plot_network_3d",
+    "plot_ratio_vs_time",
     "plot_rcrb_boxplots",
     "plot_rcrb_time",
     "plot_rcrb_vs_longitude",
     "plot_station_map",
     "render_paper_figures",
+    "render_static_vs_dynamic_figures",
 ]

@@ -1,0 +1,268 @@
+"""Static vs dynamic bounds: the paper's instantaneous bound against the posterior CRB.
+
+:func:`run_static_vs_dynamic` computes, for one scenario over one or more orbits:
+
+* the paper's instantaneous per-satellite bound (neighbours known), anchored and anchorless;
+* the per-satellite PCRB (neighbours known, two-body + J2 dynamics) for every process-noise
+  intensity ``q`` of the sweep, anchored and anchorless;
+* the exact joint PCRB of the whole constellation with Q = 0 (plane-banded sparse path):
+  anchored (absolute) and anchorless (relative: the error component orthogonal to the
+  unobservable rotation about the Earth's axis);
+* on a sub-constellation (the first ``dense_planes`` planes, every ``dense_step_s``), the joint
+  PCRB for every ``q`` by the exact dense path, beside the per-satellite PCRB of the same
+  sub-constellation, for the joint/per-satellite ratio with process noise;
+* the gauge analysis of the accumulated anchorless information (weakest modes and their overlap
+  with rigid rotations and translations).
+
+All bounds use a flat prior (no information at t = 0) and ``sqrt(tr P_pos)`` [m].
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dyncrb._progress import Stages
+from dyncrb._typing import FloatArray
+from dyncrb._validation import ParameterError, check_int, check_range
+from dyncrb.bounds.crb import crb_neighbours_known
+from dyncrb.bounds.dynamic import per_satellite_pcrb
+from dyncrb.bounds.fim import per_satellite_fim
+from dyncrb.bounds.gauge import gauge_analysis
+from dyncrb.bounds.joint import (
+    joint_pcrb_dense,
+    joint_pcrb_sparse,
+    step_transition_matrices,
+)
+from dyncrb.bounds.pcrb import white_acceleration_factor
+from dyncrb.propagation.initial import initial_states
+from dyncrb.propagation.j2 import propagate_numerical
+from dyncrb.scenario import Scenario
+from dyncrb.simulation import scenario_geometry
+
+ORBIT_S = 5730.0  # the paper's orbit length
+
+
+@dataclass
+class StaticVsDynamic:
+    """Results of :func:`run_static_vs_dynamic` (bounds in metres, shape (n_times, n_sats))."""
+
+    t_s: FloatArray
+    instantaneous: dict[str, FloatArray]
+    per_satellite: dict[float, dict[str, FloatArray]]
+    joint_q0: dict[str, FloatArray]
+    sub_t_s: FloatArray
+    sub_per_satellite: dict[float, dict[str, FloatArray]]
+    sub_joint: dict[float, dict[str, FloatArray]]
+    gauge: dict[str, Any]
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def _per_sat(t: FloatArray, Phi: FloatArray, F: FloatArray, q: float, dt: float) -> FloatArray:
+    G = white_acceleration_factor(dt, q) if q > 0 else None
+    return per_satellite_pcrb(t, Phi, F, G=G).position_rcrb_m()
+
+
+def run_static_vs_dynamic(
+    scenario: Scenario,
+    *,
+    orbits: float = 1.0,
+    q_values: tuple[float, ...] = (0.0, 1e-8, 1e-6),
+    dense_planes: int = 8,
+    dense_step_s: float = 60.0,
+    gauge_analysis_on: str = "full",
+    progress: bool = True,
+) -> StaticVsDynamic:
+    """Run the static-vs-dynamic comparison (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A single-shell scenario with +grid links (e.g. the built-in Starlink Phase 1).
+    orbits : float
+        Span in orbits of 5730 s (> 0, <= 20).
+    q_values : tuple of float
+        White-acceleration intensities [m^2/s^3] (>= 0) of the sweep.
+    dense_planes : int
+        Planes of the sub-constellation used for the dense joint PCRB with process noise.
+    dense_step_s : float
+        Time step of the sub-constellation runs [s] (a multiple of the scenario's step).
+    gauge_analysis_on : {"full", "sub", "none"}
+        Where to run the eigen-analysis: the full constellation (a dense eigendecomposition of
+        a 6n x 6n matrix: about a minute for Starlink), the sub-constellation, or nowhere.
+    progress : bool
+        Print progress to stderr.
+    """
+    check_range("orbits", orbits, low=0.0, low_inclusive=False, high=20.0)
+    for q in q_values:
+        check_range("q_m2_s3", q, low=0.0, high=1.0, unit="m^2/s^3")
+    if len(scenario.shells) != 1:
+        raise ParameterError("the static-vs-dynamic study needs a single-shell scenario")
+    P = scenario.shells[0].n_planes
+    S = scenario.shells[0].sats_per_plane
+    check_int("dense_planes", dense_planes, low=1, high=P)
+    step = scenario.time.step_s
+    stride = round(dense_step_s / step)
+    if stride < 1 or abs(stride * step - dense_step_s) > 1e-9:
+        raise ParameterError(f"dense_step_s = {dense_step_s:g} must be a positive multiple of "
+                             f"the scenario step {step:g} s")
+    if gauge_analysis_on not in ("full", "sub", "none"):
+        raise ParameterError(f"gauge_analysis_on = {gauge_analysis_on!r} is not one of "
+                             "'full', 'sub', 'none'")
+    sc = scenario.with_time(duration_s=orbits * ORBIT_S)
+    const = sc.constellation
+    t = sc.t_s
+    gamma = sc.measurement.gamma_per_m2
+    st = Stages(7, enabled=progress)
+    timings: dict[str, float] = {}
+
+    with st.stage(f"propagating {const.n_sats} satellites with STMs over {t.size} epochs"):
+        r0, v0 = initial_states(const, sc.propagation.init)
+        traj = propagate_numerical(r0, v0, t, rtol=sc.propagation.rtol, with_stm=True)
+        Phi = step_transition_matrices(traj.stm)
+    with st.stage("links, stations and instantaneous bounds"):
+        geo = scenario_geometry(sc, traj)
+        gs = {"gs_visible": geo.gs_visible, "r_gs_m": geo.r_gs_m,
+              "gamma_gs_per_m2": sc.measurement.gamma_gs_per_m2}
+        F = {"anchorless": per_satellite_fim(traj.r_m, geo.links, geo.link_active, gamma)}
+        F["anchored"] = per_satellite_fim(traj.r_m, geo.links, geo.link_active, gamma, **gs)
+        inst = {k: crb_neighbours_known(v).rcrb_m("total") for k, v in F.items()}
+    with st.stage(f"per-satellite PCRB for q = {', '.join(f'{q:g}' for q in q_values)}"):
+        per_sat = {q: {k: _per_sat(t, Phi, F[k], q, step) for k in F} for q in q_values}
+    joint0: dict[str, FloatArray] = {}
+    final_info = None
+    with st.stage(f"joint PCRB, Q = 0, full constellation ({t.size} epochs x 2)"):
+        t0 = time.perf_counter()
+        jb = joint_pcrb_sparse(const, t, traj.r_m, traj.v_m_s, Phi, geo.links,
+                               geo.link_active, gamma, **gs)
+        joint0["anchored"] = jb.position_rcrb_m()
+        timings["joint_q0_anchored_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        jb = joint_pcrb_sparse(const, t, traj.r_m, traj.v_m_s, Phi, geo.links,
+                               geo.link_active, gamma, gauge="rotation_z",
+                               keep_final_information=gauge_analysis_on == "full")
+        joint0["anchorless"] = jb.position_rcrb_m()
+        final_info = jb.final_information
+        timings["joint_q0_anchorless_s"] = time.perf_counter() - t0
+
+    # sub-constellation: the first dense_planes planes, every stride-th epoch
+    n_sub = dense_planes * S
+    keep = np.arange(0, t.size, stride)
+    sel_links = np.all(geo.links < n_sub, axis=1)
+    sub_links = geo.links[sel_links]
+    sub_act = geo.link_active[keep][:, sel_links]
+    ti, si, gi = geo.gs_visible
+    mask = (si < n_sub) & (ti % stride == 0)
+    sub_gs = {"gs_visible": (ti[mask] // stride, si[mask], gi[mask]),
+              "r_gs_m": geo.r_gs_m[keep], "gamma_gs_per_m2": sc.measurement.gamma_gs_per_m2}
+    r_sub, v_sub = traj.r_m[keep, :n_sub], traj.v_m_s[keep, :n_sub]
+    stm_sub = traj.stm[keep, :n_sub]
+    Phi_sub = step_transition_matrices(stm_sub)
+    t_sub = t[keep]
+    dt_sub = stride * step
+    F_sub = {"anchorless": per_satellite_fim(r_sub, sub_links, sub_act, gamma)}
+    F_sub["anchored"] = per_satellite_fim(r_sub, sub_links, sub_act, gamma, **sub_gs)
+    sub_per = {q: {k: _per_sat(t_sub, Phi_sub, F_sub[k], q, dt_sub) for k in F_sub}
+               for q in q_values}
+    sub_joint: dict[float, dict[str, FloatArray]] = {}
+    sub_final = None
+    with st.stage(f"joint PCRB, dense, sub-constellation of {n_sub} satellites, "
+                  f"{t_sub.size} epochs, {len(q_values)} q values x 2"):
+        t0 = time.perf_counter()
+        for q in q_values:
+            G = white_acceleration_factor(dt_sub, q) if q > 0 else None
+            a = joint_pcrb_dense(t_sub, r_sub, v_sub, Phi_sub, sub_links, sub_act, gamma,
+                                 G_sat=G, **sub_gs)
+            b = joint_pcrb_dense(t_sub, r_sub, v_sub, Phi_sub, sub_links, sub_act, gamma,
+                                 G_sat=G, gauge="rotation_z")
+            sub_joint[q] = {"anchored": a.position_rcrb_m(), "anchorless": b.position_rcrb_m()}
+            if q == 0.0:
+                sub_final = b.final_information
+        timings["sub_joint_dense_s"] = time.perf_counter() - t0
+        timings["sub_joint_dense_per_epoch_s"] = timings["sub_joint_dense_s"] / (
+            2 * len(q_values) * t_sub.size)
+    gauge: dict[str, Any] = {}
+    with st.stage(f"gauge analysis ({gauge_analysis_on})"):
+        if gauge_analysis_on == "full" and final_info is not None:
+            gauge = gauge_analysis(final_info, traj.r_m[-1], traj.v_m_s[-1])
+            gauge["on"] = f"full constellation ({const.n_sats} satellites)"
+        elif gauge_analysis_on == "sub" and sub_final is not None:
+            gauge = gauge_analysis(sub_final, r_sub[-1], v_sub[-1])
+            gauge["on"] = f"sub-constellation ({n_sub} satellites)"
+    with st.stage("done"):
+        pass
+    info = {"n_sats": const.n_sats, "n_epochs": int(t.size), "step_s": step,
+            "orbits": orbits, "q_values_m2_s3": list(q_values), "n_sub_sats": n_sub,
+            "sub_step_s": dt_sub, "sub_epochs": int(t_sub.size), "timings_s": timings,
+            "stage_timings_s": st.timings_s}
+    return StaticVsDynamic(t_s=t, instantaneous=inst, per_satellite=per_sat, joint_q0=joint0,
+                           sub_t_s=t_sub, sub_per_satellite=sub_per, sub_joint=sub_joint,
+                           gauge=gauge, info=info)
+
+
+def _final_stats(x: FloatArray) -> dict[str, float | None]:
+    last = x[-1]
+    fin = last[np.isfinite(last)]
+    if fin.size == 0:
+        return {"mean_m": None, "median_m": None, "max_m": None, "n_singular": int(last.size)}
+    return {"mean_m": float(fin.mean()), "median_m": float(np.median(fin)),
+            "max_m": float(fin.max()), "n_singular": int(last.size - fin.size)}
+
+
+def _ratio(a: FloatArray, b: FloatArray) -> float | None:
+    num, den = a[-1], b[-1]
+    ok = np.isfinite(num) & np.isfinite(den) & (den > 0)
+    return float(np.mean(num[ok]) / np.mean(den[ok])) if ok.any() else None
+
+
+def static_vs_dynamic_summary(res: StaticVsDynamic, scenario: Scenario) -> dict[str, Any]:
+    """JSON summary (keys documented in the README)."""
+    cases = ("anchored", "anchorless")
+    out: dict[str, Any] = {
+        "bound": "sqrt(tr P_pos) [m], flat prior; anchorless joint = relative (orthogonal to "
+                 "the rotation about z)",
+        "instantaneous": {k: {"mean_m": float(np.mean(res.instantaneous[k][np.isfinite(
+            res.instantaneous[k])]))} for k in cases},
+        "per_satellite_pcrb": {f"{q:g}": {k: _final_stats(res.per_satellite[q][k])
+                                          for k in cases} for q in res.per_satellite},
+        "joint_pcrb_q0": {k: _final_stats(res.joint_q0[k]) for k in cases},
+        "joint_over_per_satellite_q0": {
+            k: _ratio(res.joint_q0[k], res.per_satellite[0.0][k]) if 0.0 in res.per_satellite
+            else None for k in cases},
+        "sub_constellation": {
+            "n_sats": res.info["n_sub_sats"], "step_s": res.info["sub_step_s"],
+            "per_satellite_pcrb": {f"{q:g}": {k: _final_stats(res.sub_per_satellite[q][k])
+                                              for k in cases} for q in res.sub_per_satellite},
+            "joint_pcrb": {f"{q:g}": {k: _final_stats(res.sub_joint[q][k]) for k in cases}
+                           for q in res.sub_joint},
+            "joint_over_per_satellite": {
+                f"{q:g}": {k: _ratio(res.sub_joint[q][k], res.sub_per_satellite[q][k])
+                           for k in cases} for q in res.sub_joint},
+        },
+        "instantaneous_over_per_satellite_pcrb_q0": {
+            k: float(np.mean(res.instantaneous[k][-1]) / np.mean(res.per_satellite[0.0][k][-1]))
+            if 0.0 in res.per_satellite else None for k in cases},
+        "gauge": {key: val for key, val in res.gauge.items() if key != "eigenvalues_rel_all"},
+        "info": res.info,
+        "scenario": scenario.to_dict(),
+    }
+    return _clean(out)
+
+
+def _clean(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, np.floating | np.integer):
+        return _clean(x.item())
+    return x
+
+
+__all__ = ["StaticVsDynamic", "run_static_vs_dynamic", "static_vs_dynamic_summary"]

@@ -198,32 +198,40 @@ def information_from_covariance(P0: FloatArray) -> FloatArray:
     return np.swapaxes(Linv, -1, -2) @ Linv
 
 
-def _small_cholesky_inverse(A: FloatArray, rcond: float) -> tuple[FloatArray, FloatArray]:
-    """Inverse of a stack of small SPD matrices by a column-vectorised Cholesky.
+_CHUNK = 32768  # matrices per block in covariance_bound
 
-    Returns ``(A^{-1}, singular)``; a matrix is singular when a pivot squared falls below
-    ``rcond`` (``A`` has unit diagonal here, so pivots are scale-free).
+
+def _small_cholesky_inverse(A: FloatArray, rcond: float) -> tuple[FloatArray, FloatArray]:
+    """Inverse of a stack of small SPD matrices by an entry-wise vectorised Cholesky.
+
+    The stack axis is moved last so that every matrix entry is one contiguous vector; the
+    factorisation, the triangular inverse and ``L^-T L^-1`` then loop over the d^2 entries
+    only.  Returns ``(A^{-1}, singular)``; a matrix is singular when a squared pivot falls
+    below ``rcond`` (``A`` has unit diagonal here, so pivots are scale-free).
     """
     d = A.shape[-1]
-    L = np.zeros_like(A)
-    singular = np.zeros(A.shape[:-2], dtype=bool)
+    batch = A.shape[:-2]
+    a = np.ascontiguousarray(np.moveaxis(A.reshape(-1, d, d), 0, -1))  # (d, d, N)
+    L = np.zeros_like(a)
+    singular = np.zeros(a.shape[-1], dtype=bool)
     for j in range(d):
-        piv = A[..., j, j] - np.einsum("...k,...k->...", L[..., j, :j], L[..., j, :j])
+        piv = a[j, j] - sum(L[j, k] * L[j, k] for k in range(j))
         bad = ~(piv > rcond)
         singular |= bad
-        lj = np.sqrt(np.where(bad, 1.0, piv))
-        L[..., j, j] = lj
-        if j + 1 < d:
-            col = A[..., j + 1 :, j] - np.einsum("...ik,...k->...i", L[..., j + 1 :, :j],
-                                                 L[..., j, :j])
-            L[..., j + 1 :, j] = col / lj[..., None]
-    # invert the lower-triangular factor column by column, then A^-1 = L^-T L^-1
-    Linv = np.zeros_like(A)
-    eye = np.eye(d)
-    for i in range(d):  # forward substitution, one row of L^-1 at a time
-        acc = eye[i] - np.einsum("...k,...kj->...j", L[..., i, :i], Linv[..., :i, :])
-        Linv[..., i, :] = acc / L[..., i, i, None]
-    return np.swapaxes(Linv, -1, -2) @ Linv, singular
+        L[j, j] = np.sqrt(np.where(bad, 1.0, piv))
+        for i in range(j + 1, d):
+            L[i, j] = (a[i, j] - sum(L[i, k] * L[j, k] for k in range(j))) / L[j, j]
+    W = np.zeros_like(a)  # W = L^-1 (lower triangular)
+    for i in range(d):
+        W[i, i] = 1.0 / L[i, i]
+        for j in range(i):
+            W[i, j] = -sum(L[i, k] * W[k, j] for k in range(j, i)) / L[i, i]
+    P = np.empty_like(a)
+    for i in range(d):  # A^-1 = W^T W
+        for j in range(i + 1):
+            P[i, j] = sum(W[k, i] * W[k, j] for k in range(i, d))
+            P[j, i] = P[i, j]
+    return np.moveaxis(P, -1, 0).reshape(*batch, d, d), singular.reshape(batch)
 
 
 def covariance_bound(J: FloatArray, *, rcond: float = 1e-12) -> tuple[FloatArray, FloatArray]:
@@ -241,13 +249,30 @@ def covariance_bound(J: FloatArray, *, rcond: float = 1e-12) -> tuple[FloatArray
         ``J^{-1}``; all entries ``inf`` for singular matrices.
     singular : ndarray of bool, shape (...)
     """
-    J = _sym(np.asarray(J, dtype=float))
+    J = np.asarray(J, dtype=float)
+    dim = J.shape[-1]
+    if dim > 8 or J.ndim == 2:
+        return _covariance_block(J, rcond)
+    # many small matrices: chunks of the stack keep the temporaries in cache
+    flat = J.reshape(-1, dim, dim)
+    P_out = np.empty_like(flat)
+    s_out = np.empty(flat.shape[0], dtype=bool)
+    for c0 in range(0, flat.shape[0], _CHUNK):
+        sl = slice(c0, c0 + _CHUNK)
+        P_out[sl], s_out[sl] = _covariance_block(flat[sl], rcond)
+    return P_out.reshape(J.shape), s_out.reshape(J.shape[:-2])
+
+
+def _covariance_block(J: FloatArray, rcond: float) -> tuple[FloatArray, FloatArray]:
+    """:func:`covariance_bound` on one block of matrices (..., d, d)."""
+    dim = J.shape[-1]
+    J = _sym(J)
     d = np.diagonal(J, axis1=-2, axis2=-1)
     bad_diag = np.any(~(d > 0), axis=-1)
     s = 1.0 / np.sqrt(np.where(d > 0, d, 1.0))
     Js = J * s[..., :, None] * s[..., None, :]
-    eye = np.eye(J.shape[-1])
-    if J.shape[-1] <= 8:
+    eye = np.eye(dim)
+    if dim <= 8:
         Js = np.where(bad_diag[..., None, None], eye, Js)
         Pi, sing = _small_cholesky_inverse(Js, rcond)
         singular = bad_diag | sing

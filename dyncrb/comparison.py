@@ -20,6 +20,7 @@ All bounds use a flat prior (no information at t = 0) and ``sqrt(tr P_pos)`` [m]
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -176,9 +177,11 @@ def run_static_vs_dynamic(
         for q in q_values:
             G = white_acceleration_factor(dt_sub, q) if q > 0 else None
             a = joint_pcrb_dense(t_sub, r_sub, v_sub, Phi_sub, sub_links, sub_act, gamma,
-                                 G_sat=G, **sub_gs)
+                                 G_sat=G, progress=_epoch_reporter(progress, q, "anchored", t0),
+                                 **sub_gs)
             b = joint_pcrb_dense(t_sub, r_sub, v_sub, Phi_sub, sub_links, sub_act, gamma,
-                                 G_sat=G, gauge="rotation_z")
+                                 G_sat=G, gauge="rotation_z",
+                                 progress=_epoch_reporter(progress, q, "anchorless", t0))
             sub_joint[q] = {"anchored": a.position_rcrb_m(), "anchorless": b.position_rcrb_m()}
             if q == 0.0:
                 sub_final = b.final_information
@@ -202,6 +205,19 @@ def run_static_vs_dynamic(
     return StaticVsDynamic(t_s=t, instantaneous=inst, per_satellite=per_sat, joint_q0=joint0,
                            sub_t_s=t_sub, sub_per_satellite=sub_per, sub_joint=sub_joint,
                            gauge=gauge, info=info)
+
+
+def _epoch_reporter(enabled: bool, q: float, case: str, t0: float) -> Any:
+    """Per-epoch progress of a dense run (minutes per epoch on the full constellation)."""
+    if not enabled:
+        return None
+
+    def report(k: int, n: int) -> None:
+        sys.stderr.write(f"\n    dense joint PCRB q = {q:g} ({case}): epoch {k}/{n}, "
+                         f"{time.perf_counter() - t0:.0f} s")
+        sys.stderr.flush()
+
+    return report
 
 
 def _final_stats(x: FloatArray) -> dict[str, float | None]:

@@ -206,3 +206,46 @@ def test_initial_states_lie_near_nominal_shell(starlink, init):
     r0, _ = initial_states(starlink, init)
     alt = np.linalg.norm(r0, axis=1) - R_EARTH_EQUATORIAL_M
     assert np.all(np.abs(alt - 550e3) < 15e3)
+
+
+def test_analytic_model_from_states_matches_circular_model_and_is_consistent():
+    from dyncrb.propagation import propagate_secular_states
+
+    a = np.array([A_550, 7.1e6])
+    inc = np.radians([53.0, 97.0])
+    raan, u = np.array([0.3, 2.0]), np.array([0.7, 4.0])
+    t = np.array([0.0, 1000.0, 5730.0, 86400.0])
+    circ = propagate_secular(a, inc, raan, u, t)
+    gen = propagate_secular_states(circ.r_m[0], circ.v_m_s[0], t)
+    assert_allclose(gen.r_m, circ.r_m, atol=1e-6)  # metres, after a day
+    assert_allclose(gen.v_m_s, circ.v_m_s, atol=1e-8)
+    # its velocity is the time derivative of its position (central difference, 0.5 s)
+    r0, v0 = nonsingular_to_rv(a, np.array([0.01, -0.02]), np.array([0.005, 0.03]), inc,
+                               raan, u, MU)
+    tt = np.array([999.5, 1000.0, 1000.5])
+    g = propagate_secular_states(r0, v0, tt)
+    assert_allclose((g.r_m[2] - g.r_m[0]) / 1.0, g.v_m_s[1], atol=2e-3)  # O(h^2 a') error
+
+
+def test_analytic_stm_matches_central_differences_over_one_orbit():
+    from dyncrb.propagation import propagate_secular_states
+
+    a = np.array([A_550, 7.1e6])
+    inc = np.radians([53.0, 97.0])
+    r0, v0 = nonsingular_to_rv(a, np.array([0.01, -0.02]), np.array([0.005, 0.03]), inc,
+                               np.array([0.3, 2.0]), np.array([0.7, 4.0]), MU)
+    t = np.array([0.0, 2000.0, 5730.0])
+    tr = propagate_secular_states(r0, v0, t, with_stm=True)
+    assert_allclose(tr.stm[0], np.broadcast_to(np.eye(6), (2, 6, 6)), atol=1e-12)
+    x0 = np.concatenate([r0, v0], axis=1)
+    steps = np.r_[np.full(3, 1.0), np.full(3, 1e-3)]
+    cols = []
+    for k in range(6):
+        dx = np.zeros(6)
+        dx[k] = steps[k]
+        p = propagate_secular_states((x0 + dx)[:, :3], (x0 + dx)[:, 3:], t)
+        m = propagate_secular_states((x0 - dx)[:, :3], (x0 - dx)[:, 3:], t)
+        cols.append((p.states() - m.states()) / (2 * steps[k]))
+    num = np.stack(cols, axis=-1)
+    err = np.abs(tr.stm[-1] - num[-1]).max() / np.abs(num[-1]).max()
+    assert err < 1e-6

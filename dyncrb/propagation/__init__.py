@@ -13,7 +13,12 @@ from dyncrb.propagation.initial import (
     osculating_circular_states,
 )
 from dyncrb.propagation.j2 import acceleration_j2, gravity_gradient_j2, propagate_numerical
-from dyncrb.propagation.secular import propagate_secular, secular_rates
+from dyncrb.propagation.secular import (
+    propagate_secular,
+    propagate_secular_states,
+    secular_rates,
+    state_to_mean_elements,
+)
 from dyncrb.propagation.trajectory import Trajectory
 
 PROPAGATORS = ("numerical", "analytic")
@@ -31,7 +36,9 @@ __all__ = [
     "osculating_circular_states",
     "propagate_numerical",
     "propagate_secular",
+    "propagate_secular_states",
     "rotation_z",
     "rv_to_elements",
     "secular_rates",
+    "state_to_mean_elements",
 ]

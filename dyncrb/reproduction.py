@@ -10,7 +10,6 @@ rows than unknowns, so it is not identifiable (rank and null-space dimension are
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -298,11 +297,4 @@ def paper_summary(res: PaperResult, *, runtime_s: float | None = None) -> dict[s
     return summary
 
 
-def timed_run(scenario: Scenario, **kwargs: Any) -> tuple[PaperResult, float]:
-    """:func:`run_paper` and its wall time [s]."""
-    t0 = time.perf_counter()
-    res = run_paper(scenario, **kwargs)
-    return res, time.perf_counter() - t0
-
-
-__all__ = ["BOX_IDS", "PAPER_FIGURES", "PaperResult", "paper_summary", "run_paper", "timed_run"]
+__all__ = ["BOX_IDS", "PAPER_FIGURES", "PaperResult", "paper_summary", "run_paper"]

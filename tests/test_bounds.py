@@ -215,3 +215,15 @@ def test_joint_instantaneous_starlink_not_identifiable(starlink):
     assert info["n_unknowns"] == 4752
     assert info["rank"] == 3168
     assert info["null_space_dim"] == 1584
+
+
+def test_simulated_ranges_are_reproducible_and_have_sigma():
+    from dyncrb.measurement import simulate_ranges
+
+    d = np.full(200_000, 2.0e6)
+    a = simulate_ranges(d, 1.83, rng=np.random.default_rng(7))
+    b = simulate_ranges(d, 1.83, rng=np.random.default_rng(7))
+    assert np.array_equal(a, b)
+    # sample std of 2e5 draws: relative standard error 1/sqrt(2 n) = 0.16 %; 5 sigma
+    assert abs(np.std(a - d) / 1.83 - 1) < 5 * (1 / math.sqrt(2 * d.size))
+    assert abs(np.mean(a - d)) < 5 * 1.83 / math.sqrt(d.size)

@@ -56,6 +56,25 @@ def link_information_blocks(
     return -gamma_per_m2 * active[..., None, None] * (u[..., :, None] * u[..., None, :])
 
 
+def measurement_blocks(
+    r_m: FloatArray, links: IntArray, active: BoolArray, gamma_per_m2: float,
+    gs_visible: tuple[IntArray, IntArray, IntArray] | None = None,
+    r_gs_m: FloatArray | None = None, gamma_gs_per_m2: float | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Position blocks of the joint range information at every epoch.
+
+    Returns
+    -------
+    D : ndarray, shape (n_t, n_sats, 3, 3)
+        Diagonal blocks: the paper's per-satellite FIM (links and visible stations).
+    L : ndarray, shape (n_t, n_links, 3, 3)
+        Off-diagonal blocks ``-gamma u u^T`` of every link ``(i, j)``.
+    """
+    D = per_satellite_fim(r_m, links, active, gamma_per_m2, gs_visible=gs_visible,
+                          r_gs_m=r_gs_m, gamma_gs_per_m2=gamma_gs_per_m2)
+    return D, link_information_blocks(r_m, links, active, gamma_per_m2)
+
+
 def gauge_modes(r_m: FloatArray, v_m_s: FloatArray, gauge: str) -> FloatArray:
     """Orthonormal gauge (rigid-rotation) modes of a constellation state.
 
@@ -317,9 +336,8 @@ def _joint_pcrb_sparse(layout: _PlaneLayout, t_s: FloatArray, r_m: FloatArray,
                        J0_diag: FloatArray | None, gauge: str, progress: Any,
                        keep_final_information: bool) -> JointBound:
     n_t, n = r_m.shape[:2]
-    D_meas = per_satellite_fim(r_m, links, link_active, gamma_per_m2, gs_visible=gs_visible,
-                               r_gs_m=r_gs_m, gamma_gs_per_m2=gamma_gs_per_m2)
-    L_meas = link_information_blocks(r_m, links, link_active, gamma_per_m2)
+    D_meas, L_meas = measurement_blocks(r_m, links, link_active, gamma_per_m2, gs_visible,
+                                        r_gs_m, gamma_gs_per_m2)
     D = np.zeros((n, 6, 6)) if J0_diag is None else np.array(J0_diag, dtype=float)
     L = np.zeros((links.shape[0], 6, 6))
     cov = np.full((n_t, n, 6, 6), np.inf)
@@ -397,9 +415,8 @@ def joint_pcrb_dense(
     (e.g. ``"rotations"`` with J2: the bound on the constellation's shape).
     """
     n_t, n = r_m.shape[:2]
-    D_meas = per_satellite_fim(r_m, links, link_active, gamma_per_m2, gs_visible=gs_visible,
-                               r_gs_m=r_gs_m, gamma_gs_per_m2=gamma_gs_per_m2)
-    L_meas = link_information_blocks(r_m, links, link_active, gamma_per_m2)
+    D_meas, L_meas = measurement_blocks(r_m, links, link_active, gamma_per_m2, gs_visible,
+                                        r_gs_m, gamma_gs_per_m2)
     D0 = np.zeros((n, 6, 6)) if J0_diag is None else np.asarray(J0_diag, dtype=float)
     J = joint_information_dense(D0, np.zeros((links.shape[0], 6, 6)), links)
     cov = np.full((n_t, n, 6, 6), np.inf)
@@ -459,6 +476,7 @@ __all__ = [
     "joint_pcrb_dense",
     "joint_pcrb_sparse",
     "link_information_blocks",
+    "measurement_blocks",
     "rayleigh_quotient_scaled",
     "rigid_modes",
     "step_transition_matrices",

@@ -29,3 +29,9 @@ class Stages:
         self.timings_s[label] = dt
         if self.enabled:
             print(f" {dt:.2f} s", file=sys.stderr, flush=True)
+
+
+def note(message: str, *, enabled: bool = True) -> None:
+    """Print one progress message to stderr."""
+    if enabled:
+        print(message, file=sys.stderr, flush=True)

@@ -1,4 +1,4 @@
-"""Command-line interface: ``dyncrb paper``, ``dyncrb study ...`` and ``dyncrb simulate``.
+"""Command-line interface: ``dyncrb paper``, ``study ...``, ``montecarlo`` and ``simulate``.
 
 The CLI is thin: it parses arguments, calls the library and writes results.  Every user error
 (bad scenario value, unknown option value, missing file) is printed as one line
@@ -23,6 +23,46 @@ def _add_scenario(p: argparse.ArgumentParser) -> None:
         "--scenario", type=Path, default=None, metavar="FILE",
         help="scenario TOML file (default: the built-in models/starlink_phase1.toml)",
     )
+
+
+def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
+    from dyncrb.montecarlo.problem import ESTIMATORS, NEIGHBOURS
+
+    p.add_argument("--estimator", choices=ESTIMATORS, required=True,
+                   help="ekf-local: one EKF per satellite; ekf-joint: centralised EKF; "
+                   "fg-batch / fg-incremental: gtsam factor-graph smoothers")
+    p.add_argument("--trials", type=int, required=True, metavar="N", help="number of trials")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    _add_scenario(p)
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="root seed; trial k uses SeedSequence(S).spawn(N)[k] (default 0)")
+    p.add_argument("--workers", type=int, default=None, metavar="K",
+                   help="local worker processes (default: the CPU count)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask distributed scheduler address, e.g. tcp://host:8786")
+    p.add_argument("--q", type=float, default=0.0, metavar="Q_M2_S3",
+                   help="white-acceleration PSD of truth and estimator [m^2/s^3] "
+                   "(1e-12 km^2/s^3 = 1e-6 m^2/s^3; default 0)")
+    p.add_argument("--neighbours", choices=NEIGHBOURS, default="consistent",
+                   help="ekf-local: neighbour positions from their estimates as exact "
+                   "(naive), with their uncertainty (consistent, default), or the truth")
+    p.add_argument("--anchorless", action="store_true", help="no ground-station ranges")
+    p.add_argument("--prior-sigma-m", type=float, default=1000.0,
+                   help="initial position sigma per axis [m] (default 1000)")
+    p.add_argument("--prior-sigma-m-s", type=float, default=1.0,
+                   help="initial velocity sigma per axis [m/s] (default 1)")
+    p.add_argument("--outages", type=float, default=0.0, metavar="P",
+                   help="probability that a scheduled range is lost (default 0)")
+    p.add_argument("--duration-s", type=float, default=None,
+                   help="span [s] (default: the scenario's)")
+    p.add_argument("--window-epochs", type=int, default=0,
+                   help="fg-batch/fg-incremental: epochs per window (0: the whole span)")
+    p.add_argument("--t-converged-s", type=float, default=1000.0,
+                   help="start of the efficiency window [s] (default 1000)")
+    p.add_argument("--t-nees-s", type=float, default=None,
+                   help="start of the ANEES window [s] (default: --t-converged-s)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figure")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -77,6 +117,16 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="120 s steps, 4-plane sub-constellation at 240 s, gauge on the sub")
     sd.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sd.add_argument("--quiet", action="store_true", help="no progress output")
+
+    mc = sub.add_parser(
+        "montecarlo", help="Monte Carlo trials of an estimator, held against its bound",
+        description="Simulate ToA ranges, run an estimator in N independent trials (local "
+        "processes, or a Dask cluster with --scheduler) and compare its position RMSE(t) with "
+        "the matching bound. Each finished trial is saved at once in DIR/trials; running the "
+        "same command again resumes an interrupted run. Writes DIR/summary.json and "
+        "DIR/rmse_vs_bound.png.",
+    )
+    _add_montecarlo_options(mc)
 
     s = sub.add_parser(
         "simulate", help="propagate the constellation and write states and elements",
@@ -183,6 +233,49 @@ def _write_json(path: Path, obj: object) -> None:
     tmp.replace(path)
 
 
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from dyncrb.montecarlo import MonteCarloConfig, run_montecarlo
+    from dyncrb.scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    if args.duration_s is not None:
+        sc = sc.with_time(duration_s=args.duration_s)
+    cfg = MonteCarloConfig(
+        scenario=sc, estimator=args.estimator, trials=args.trials, seed=args.seed,
+        q_m2_s3=args.q, prior_sigma_m=args.prior_sigma_m, prior_sigma_m_s=args.prior_sigma_m_s,
+        anchored=not args.anchorless, neighbours=args.neighbours,
+        outage_probability=args.outages, window_epochs=args.window_epochs,
+        t_converged_s=args.t_converged_s, t_nees_s=args.t_nees_s)
+    s = run_montecarlo(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
+                       progress=not args.quiet, figures=not args.no_figures)
+    print(format_montecarlo_summary(s))
+    print(f"wrote {args.out / 'summary.json'}")
+    return 1 if s.get("failure", {}).get("flag") else 0
+
+
+def format_montecarlo_summary(s: dict) -> str:
+    """A few lines: efficiency against each bound, ANEES, and the failure flag."""
+    nb = f" ({s['neighbours']})" if s.get("neighbours") else ""
+    lines = [(f"{s['estimator']}{nb}, {s['n_sats']} satellites, {s['n_trials']} trials, "
+              f"q = {s['q_m2_s3']:g} m^2/s^3, {'anchored' if s['anchored'] else 'anchorless'}"),
+             f"  after t = {s['t_converged_s']:g} s: RMSE / bound (window; min-max over epochs)"]
+    for name, e in s["efficiency"].items():
+        if "window_ratio" in e:
+            tag = " <- matching" if name == s["matching_bound"] else ""
+            lines.append(f"    {name:15s} {e['window_ratio']:8.4f} +- {e['window_ratio_se']:.4f}"
+                         f"  ({e['min_ratio']:.3f}-{e['max_ratio']:.3f}){tag}")
+    a, ap = s["anees"], s["anees_pos"]
+    if a["window_mean"] is not None:
+        lines.append(f"  ANEES after t = {s['t_nees_s']:g} s: {a['window_mean']:.4f} "
+                     f"(95 % interval {a['interval_95'][0]:.4f}-{a['interval_95'][1]:.4f}); "
+                     f"position {ap['window_mean']:.4f} (99 % {ap['interval_99'][0]:.4f}-"
+                     f"{ap['interval_99'][1]:.4f})")
+    f = s.get("failure")
+    if f is not None:
+        lines.append(f"  {'FAILURE' if f['flag'] else 'ok'}: {f['explanation']}")
+    return "\n".join(lines)
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from dyncrb._progress import Stages
     from dyncrb.io import FORMATS, write_trajectory
@@ -218,6 +311,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_paper(args)
         if args.command == "study":
             return _cmd_study(args)
+        if args.command == "montecarlo":
+            return _cmd_montecarlo(args)
         return _cmd_simulate(args)
     except (ParameterError, OSError) as exc:
         # one line, even when the message quotes a multi-line one (e.g. astropy's)

@@ -364,8 +364,15 @@ def scenario_from_dict(data: dict[str, Any], base_dir: Path | None = None,
                     ground=ground, source=source, raw=data)
 
 
+def builtin_scenarios() -> list[str]:
+    """Names of the built-in scenarios (``models/*.toml``), e.g. ``"walker_12x10"``."""
+    return sorted(q.stem for q in models_dir().glob("*.toml"))
+
+
 def load_scenario(path: str | Path | None = None) -> Scenario:
     """Load and validate a scenario TOML file (default: the built-in Starlink Phase 1).
+
+    ``path`` may also be the name of a built-in scenario (:func:`builtin_scenarios`).
 
     Raises
     ------
@@ -373,8 +380,12 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         Missing file, TOML syntax error (with line), unknown key or bad value.
     """
     p = default_scenario_path() if path is None else Path(path)
+    if not p.is_file() and p.suffix == "" and p.parent == Path():
+        p = models_dir() / f"{p.name}.toml"  # a built-in scenario by name
     if not p.is_file():
-        raise ParameterError(f"scenario file {str(p)!r} does not exist")
+        names = ", ".join(builtin_scenarios())
+        raise ParameterError(f"scenario file {str(path)!r} does not exist (built-in scenarios "
+                             f"by name: {names})")
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
@@ -388,6 +399,7 @@ __all__ = [
     "PropagationConfig",
     "Scenario",
     "TimeGrid",
+    "builtin_scenarios",
     "default_scenario_path",
     "load_scenario",
     "models_dir",

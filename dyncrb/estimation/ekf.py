@@ -1,0 +1,458 @@
+"""Extended Kalman filters over simulated ToA ranges: decentralised and centralised.
+
+State and model
+---------------
+Each satellite's state is ``x_i = [r_i, v_i]`` [m, m/s] in the propagation frame.  Prediction
+integrates the two-body + J2 flow from the current estimate over one step (DOP853, the
+propagator of the bounds) together with its state-transition matrix ``Phi``, and adds the
+white-acceleration process noise ``Q`` (:func:`~dyncrb.bounds.pcrb.white_acceleration_q`).
+The ranges are ``h = ||r_i - p||`` with ``p`` a neighbour's or a station's position; the
+Jacobian row is ``[u^T, 0]`` with ``u = (r_i - p) / h``.  Covariance updates use the Joseph form
+``(I - K H) P (I - K H)^T + K R K^T``, as filterpy's ``ExtendedKalmanFilter.update`` does.
+
+Estimators
+----------
+:class:`LocalEKF`
+    One 6-state filter per satellite, all satellites vectorised (arrays (n_sats, 6, 6)).  The
+    ``neighbours`` option says what a satellite takes for a neighbour's position:
+
+    * ``"naive"``: the neighbour's current (predicted) estimate, as if exact.  The estimator
+      counterpart of the paper's per-satellite bound; it ignores the neighbours' errors and the
+      correlation that exchanging ranges creates, so it is overconfident and can diverge.
+    * ``"consistent"``: the neighbour's estimate, with its uncertainty along the line of sight
+      added to the noise, ``R_eff = sigma^2 + u^T P_j u`` (``P_j`` its position covariance).
+      This treats a neighbour's error as white from epoch to epoch, while it is a slowly
+      varying bias correlated with the satellite's own error, so the filter stays overconfident
+      (see the README for the measured behaviour).  Covariance intersection of each range was
+      tried and rejected: every rank-1 fusion inflates the unobserved directions (radial
+      position, velocity) by ``1 / w``, and the filter diverged within minutes.
+    * ``"truth"``: the neighbours' true positions (a reference: this filter has the model of
+      the per-satellite PCRB and approaches it).
+
+:class:`JointEKF`
+    The centralised filter over the stacked 6n-state of a (sub-)constellation, a subclass of
+    filterpy's :class:`~filterpy.kalman.ExtendedKalmanFilter`.  Its ``update`` is filterpy's
+    own (``update_form="filterpy"``, dense ``H``) or the same Joseph form evaluated with the
+    sparsity of ``H`` (``"sparse"``, the default: each range touches two 3-blocks, which cuts
+    the cost from ``O(n^3)`` to ``O(n^2 m)``; the two agree to rounding, see the tests).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from filterpy.kalman import ExtendedKalmanFilter
+from scipy.linalg import cho_factor, cho_solve
+
+from dyncrb._typing import FloatArray, IntArray
+from dyncrb._validation import ParameterError, check_int, check_range
+from dyncrb.bounds.pcrb import white_acceleration_q
+from dyncrb.measurement.simulate import Measurements, Schedule
+from dyncrb.propagation.j2 import propagate_numerical
+
+NEIGHBOUR_MODES = ("naive", "consistent", "truth")
+UPDATE_FORMS = ("sparse", "filterpy")
+MAX_JOINT_SATS = 400
+
+
+def propagate_step(x: FloatArray, dt_s: float, *, rtol: float = 1e-11
+                   ) -> tuple[FloatArray, FloatArray]:
+    """Propagate states ``x`` (n, 6) over ``dt_s``; returns the new states and STMs (n, 6, 6)."""
+    tr = propagate_numerical(x[:, :3], x[:, 3:], np.array([0.0, dt_s]), rtol=rtol,
+                             with_stm=True)
+    assert tr.stm is not None
+    return np.concatenate([tr.r_m[-1], tr.v_m_s[-1]], axis=-1), tr.stm[-1]
+
+
+@dataclass(frozen=True, slots=True)
+class FilterRecord:
+    """What a filter run leaves behind for the Monte Carlo statistics.
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (n_t,)
+    x : ndarray, shape (n_t, n_sats, 6)
+        Posterior estimates after each epoch's update.
+    pos_err2 : ndarray, shape (n_t, n_sats)
+        Squared position error ``|r_hat - r|^2`` [m^2] (NaN without truth).
+    trace_pos : ndarray, shape (n_t, n_sats)
+        The filter's own ``tr P_pos`` [m^2].
+    nees, nees_pos : ndarray, shape (n_t,)
+        Normalised estimation error squared of the whole state (``dof`` degrees of freedom)
+        and of the positions only (``dof_pos``).  For the decentralised filter this is the sum
+        of the satellites' own 6- (3-) dof NEES.
+    dof, dof_pos : int
+    """
+
+    t_s: FloatArray
+    x: FloatArray
+    pos_err2: FloatArray
+    trace_pos: FloatArray
+    nees: FloatArray
+    nees_pos: FloatArray
+    dof: int
+    dof_pos: int
+
+
+def _nees_blocks(e: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Per-block NEES ``e^T P^-1 e`` for the full (…, 6) and the position (…, 3) parts."""
+    full = np.einsum("...i,...i->...", e, np.linalg.solve(P, e[..., None])[..., 0])
+    pos = np.einsum("...i,...i->...", e[..., :3],
+                    np.linalg.solve(P[..., :3, :3], e[..., :3, None])[..., 0])
+    return full, pos
+
+
+class _Recorder:
+    def __init__(self, t_s: FloatArray, n: int, truth: FloatArray | None) -> None:
+        n_t = t_s.size
+        self.t_s, self.truth = t_s, truth
+        self.x = np.empty((n_t, n, 6))
+        self.pos_err2 = np.full((n_t, n), np.nan)
+        self.trace_pos = np.empty((n_t, n))
+        self.nees = np.full(n_t, np.nan)
+        self.nees_pos = np.full(n_t, np.nan)
+
+    def record(self, k: int, x: FloatArray, P_blocks: FloatArray,
+               joint_nees: Callable[[FloatArray], tuple[float, float]] | None = None) -> None:
+        self.x[k] = x
+        self.trace_pos[k] = np.trace(P_blocks[:, :3, :3], axis1=-2, axis2=-1)
+        if self.truth is None:
+            return
+        e = x - self.truth[k]
+        self.pos_err2[k] = np.sum(e[:, :3] ** 2, axis=-1)
+        if joint_nees is None:
+            full, pos = _nees_blocks(e, P_blocks)
+            self.nees[k], self.nees_pos[k] = float(full.sum()), float(pos.sum())
+        else:
+            self.nees[k], self.nees_pos[k] = joint_nees(e)
+
+    def result(self, n: int) -> FilterRecord:
+        return FilterRecord(t_s=self.t_s, x=self.x, pos_err2=self.pos_err2,
+                            trace_pos=self.trace_pos, nees=self.nees, nees_pos=self.nees_pos,
+                            dof=6 * n, dof_pos=3 * n)
+
+
+def _check_run_inputs(schedule: Schedule, x0: FloatArray, P0: FloatArray,
+                      meas: Measurements, truth: FloatArray | None
+                      ) -> tuple[FloatArray, FloatArray]:
+    n = schedule.n_sats
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != (n, 6):
+        raise ParameterError(f"x0 has shape {x0.shape}; expected (n_sats, 6) = ({n}, 6)")
+    P0 = np.broadcast_to(np.asarray(P0, dtype=float), (n, 6, 6)).copy()
+    if meas.isl_m.shape != schedule.link_active.shape:
+        raise ParameterError(f"measurements have shape {meas.isl_m.shape}; the schedule has "
+                             f"{schedule.link_active.shape}")
+    if truth is not None and np.shape(truth) != (schedule.n_times, n, 6):
+        raise ParameterError(f"truth has shape {np.shape(truth)}; expected (n_times, n_sats, "
+                             f"6) = ({schedule.n_times}, {n}, 6)")
+    return x0, P0
+
+
+class LocalEKF:
+    """Decentralised EKF: one 6-state filter per satellite, vectorised over satellites.
+
+    Parameters
+    ----------
+    schedule : Schedule
+        The ranges taken at every epoch.
+    neighbours : {"naive", "consistent", "truth"}
+        What a satellite uses for a neighbour's position (see the module docstring).
+    q_m2_s3 : float
+        White-acceleration intensity of the filter's process noise [m^2/s^3] (>= 0).
+    rtol : float
+        Tolerance of the prediction integrator.
+    """
+
+    def __init__(self, schedule: Schedule, *, neighbours: str = "consistent",
+                 q_m2_s3: float = 0.0, rtol: float = 1e-11) -> None:
+        if neighbours not in NEIGHBOUR_MODES:
+            raise ParameterError(f"neighbours = {neighbours!r} is not one of "
+                                 f"{', '.join(NEIGHBOUR_MODES)}")
+        self.schedule = schedule
+        self.neighbours = neighbours
+        self.q = check_range("q_m2_s3", q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")
+        self.rtol = rtol
+
+    def update(self, k: int, x: FloatArray, P: FloatArray, meas: Measurements,
+               truth_r: FloatArray | None) -> tuple[FloatArray, FloatArray]:
+        """Measurement update of every satellite at epoch ``k`` (synchronous: neighbours'
+        predicted estimates)."""
+        s = self.schedule
+        a, gs_sat, gs_pos = s.epoch(k)
+        i, j = s.links[a, 0], s.links[a, 1]
+        owner = np.concatenate([i, j])
+        other = np.concatenate([j, i])
+        ref = truth_r if self.neighbours == "truth" else x[:, :3]
+        z_isl = meas.isl_m[k, a]
+        isl = (owner, ref[other], np.concatenate([z_isl, z_isl]),
+               np.full(owner.size, s.sigma_m**2))
+        gs = (gs_sat, gs_pos, meas.gs_m[s.gs_offsets[k]:s.gs_offsets[k + 1]],
+              np.full(gs_sat.size, s.sigma_gs_m**2))
+        x, P = x.copy(), P.copy()
+        both = tuple(np.concatenate([p, q]) for p, q in zip(isl, gs, strict=True))
+        return self._grouped_update(x, P, *both, other=other)
+
+    def _grouped_update(self, x: FloatArray, P: FloatArray, owner: IntArray, p: FloatArray,
+                        z: FloatArray, var: FloatArray, *, other: IntArray | None = None
+                        ) -> tuple[FloatArray, FloatArray]:
+        """Update each satellite with its rows (range ``z`` to position ``p``, variance
+        ``var``); rows ``:other.size`` are neighbour ranges (for the consistent variant)."""
+        if owner.size == 0:
+            return x, P
+        d = x[owner, :3] - p
+        h = np.linalg.norm(d, axis=-1)
+        u = d / h[:, None]
+        var = var.copy()
+        if self.neighbours == "consistent" and other is not None and other.size:
+            m = other.size
+            var[:m] += np.einsum("ma,mab,mb->m", u[:m], P[other, :3, :3], u[:m])
+        order = np.argsort(owner, kind="stable")
+        o = owner[order]
+        counts = np.bincount(o, minlength=x.shape[0])
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        slot = np.arange(o.size) - starts[o]
+        sats = np.flatnonzero(counts)
+        row = np.searchsorted(sats, o)
+        M = int(counts.max())
+        H = np.zeros((sats.size, M, 6))
+        H[row, slot, :3] = u[order]
+        y = np.zeros((sats.size, M))
+        y[row, slot] = z[order] - h[order]
+        R = np.zeros((sats.size, M, M))
+        R[:, np.arange(M), np.arange(M)] = 1.0  # padding rows: H = 0, y = 0, no effect
+        R[row, slot, slot] = var[order]
+        x[sats], P[sats] = joseph_update(x[sats], P[sats], H, y, R)
+        return x, P
+
+    def run(self, x0: FloatArray, P0: FloatArray, meas: Measurements, *,
+            truth: FloatArray | None = None,
+            progress: Callable[[int, int], None] | None = None) -> FilterRecord:
+        """Filter all epochs.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n_sats, 6)
+            Initial estimates at ``t_s[0]`` (before the first epoch's ranges).
+        P0 : ndarray, shape (n_sats, 6, 6) or (6, 6)
+            Their covariance.
+        meas : Measurements
+        truth : ndarray, shape (n_t, n_sats, 6), optional
+            True states: needed for ``neighbours="truth"`` and for the error statistics.
+        """
+        s = self.schedule
+        x, P = _check_run_inputs(s, x0, P0, meas, truth)
+        if self.neighbours == "truth" and truth is None:
+            raise ParameterError("neighbours = 'truth' needs the true states (truth=...)")
+        t = s.t_s
+        rec = _Recorder(t, s.n_sats, truth)
+        for k in range(s.n_times):  # sequential in time; vectorised over satellites
+            if k:
+                dt = float(t[k] - t[k - 1])
+                x, Phi = propagate_step(x, dt, rtol=self.rtol)
+                P = Phi @ P @ np.swapaxes(Phi, -1, -2)
+                if self.q:
+                    P = P + white_acceleration_q(dt, self.q)
+            x, P = self.update(k, x, P, meas, None if truth is None else truth[k, :, :3])
+            rec.record(k, x, P)
+            if progress is not None:
+                progress(k + 1, s.n_times)
+        return rec.result(s.n_sats)
+
+
+def joseph_update(x: FloatArray, P: FloatArray, H: FloatArray, y: FloatArray, R: FloatArray
+                  ) -> tuple[FloatArray, FloatArray]:
+    """Batched EKF update in Joseph form (the formula of filterpy's ``update``).
+
+    Shapes ``x`` (..., d), ``P`` (..., d, d), ``H`` (..., m, d), innovation ``y`` (..., m),
+    ``R`` (..., m, m).
+    """
+    Ht = np.swapaxes(H, -1, -2)
+    PHt = P @ Ht
+    S = H @ PHt + R
+    K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, -1, -2)), -1, -2)
+    x = x + (K @ y[..., None])[..., 0]
+    IKH = np.eye(P.shape[-1]) - K @ H
+    P = IKH @ P @ np.swapaxes(IKH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
+    return x, 0.5 * (P + np.swapaxes(P, -1, -2))
+
+
+@dataclass(frozen=True, slots=True)
+class RangeRows:
+    """Sparse range Jacobian: row ``m`` is ``ua[m]`` at satellite ``ia[m]``'s position and
+    ``ub[m]`` at ``ib[m]``'s (``ib = -1`` for a station range)."""
+
+    ia: IntArray
+    ua: FloatArray
+    ib: IntArray
+    ub: FloatArray
+    h: FloatArray
+
+    def dense(self, n_sats: int) -> FloatArray:
+        """The dense (m, 6 n) Jacobian."""
+        m = self.ia.size
+        H = np.zeros((m, n_sats, 6))
+        H[np.arange(m), self.ia, :3] = self.ua
+        st = self.ib >= 0
+        H[np.flatnonzero(st), self.ib[st], :3] = self.ub[st]
+        return H.reshape(m, 6 * n_sats)
+
+    def sparse(self, n_sats: int) -> sp.csr_matrix:
+        """The (m, 6 n) Jacobian as a CSR matrix (three or six non-zeros per row)."""
+        m = self.ia.size
+        st = np.flatnonzero(self.ib >= 0)
+        rows = np.concatenate([np.repeat(np.arange(m), 3), np.repeat(st, 3)])
+        cols = np.concatenate([(6 * self.ia[:, None] + np.arange(3)).ravel(),
+                               (6 * self.ib[st, None] + np.arange(3)).ravel()])
+        vals = np.concatenate([self.ua.ravel(), self.ub[st].ravel()])
+        return sp.csr_matrix((vals, (rows, cols)), shape=(m, 6 * n_sats))
+
+
+def range_rows(r_m: FloatArray, schedule: Schedule, k: int) -> RangeRows:
+    """Predicted ranges and sparse Jacobian rows of epoch ``k`` at positions ``r_m`` (n, 3):
+    active links first (in link order), then visible stations."""
+    a, gs_sat, gs_pos = schedule.epoch(k)
+    i, j = schedule.links[a, 0], schedule.links[a, 1]
+    d = r_m[j] - r_m[i]
+    hl = np.linalg.norm(d, axis=-1)
+    u = d / hl[:, None]
+    dg = r_m[gs_sat] - gs_pos
+    hg = np.linalg.norm(dg, axis=-1)
+    ug = dg / hg[:, None]
+    return RangeRows(ia=np.concatenate([j, gs_sat]), ua=np.concatenate([u, ug]),
+                     ib=np.concatenate([i, np.full(gs_sat.size, -1)]),
+                     ub=np.concatenate([-u, np.zeros_like(ug)]),
+                     h=np.concatenate([hl, hg]))
+
+
+def epoch_measurements(schedule: Schedule, meas: Measurements, k: int
+                       ) -> tuple[FloatArray, FloatArray]:
+    """Measured ranges and their variances at epoch ``k``, in :func:`range_rows` order."""
+    a = np.flatnonzero(schedule.link_active[k])
+    sl = slice(int(schedule.gs_offsets[k]), int(schedule.gs_offsets[k + 1]))
+    z = np.concatenate([meas.isl_m[k, a], meas.gs_m[sl]])
+    var = np.concatenate([np.full(a.size, schedule.sigma_m**2),
+                          np.full(sl.stop - sl.start, schedule.sigma_gs_m**2)])
+    return z, var
+
+
+class JointEKF(ExtendedKalmanFilter):
+    """Centralised EKF over all satellites of a schedule (filterpy's ExtendedKalmanFilter).
+
+    The state is satellite-major, ``[r_0, v_0, r_1, v_1, ...]`` (6 n).
+
+    Parameters
+    ----------
+    schedule : Schedule
+        The ranges taken at every epoch (at most 400 satellites: the covariance is dense).
+    q_m2_s3 : float
+        White-acceleration intensity of the process noise [m^2/s^3] (>= 0).
+    update_form : {"sparse", "filterpy"}
+        How the Joseph-form update is evaluated (see the module docstring).
+    rtol : float
+        Tolerance of the prediction integrator.
+    """
+
+    def __init__(self, schedule: Schedule, *, q_m2_s3: float = 0.0,
+                 update_form: str = "sparse", rtol: float = 1e-11) -> None:
+        n = check_int("n_sats", schedule.n_sats, low=1, high=MAX_JOINT_SATS)
+        if update_form not in UPDATE_FORMS:
+            raise ParameterError(f"update_form = {update_form!r} is not one of "
+                                 f"{', '.join(UPDATE_FORMS)}")
+        super().__init__(dim_x=6 * n, dim_z=1)
+        self.schedule = schedule
+        self.n_sats = n
+        self.q = check_range("q_m2_s3", q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")
+        self.update_form = update_form
+        self.rtol = rtol
+
+    def predict_step(self, dt_s: float) -> None:
+        """Nonlinear prediction of the state and ``Phi P Phi^T + Q`` with block-diagonal Phi."""
+        n = self.n_sats
+        x, Phi = propagate_step(self.x.reshape(n, 6), dt_s, rtol=self.rtol)
+        self.x = x.ravel()
+        # Phi P Phi^T = Phi (Phi P)^T for symmetric P, as two block-row products
+        A = (Phi @ self.P.reshape(n, 6, 6 * n)).reshape(6 * n, 6 * n)
+        P = (Phi @ np.ascontiguousarray(A.T).reshape(n, 6, 6 * n)).reshape(6 * n, 6 * n)
+        if self.q:
+            idx = np.arange(n)
+            P4 = P.reshape(n, 6, n, 6)
+            P4[idx, :, idx, :] += white_acceleration_q(dt_s, self.q)
+        self.P = 0.5 * (P + P.T)
+        self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
+
+    def update_epoch(self, k: int, meas: Measurements) -> None:
+        """Update with all ranges of epoch ``k``."""
+        n = self.n_sats
+        rows = range_rows(self.x.reshape(n, 6)[:, :3], self.schedule, k)
+        z, var = epoch_measurements(self.schedule, meas, k)
+        if z.size == 0:
+            return
+        if self.update_form == "filterpy":
+            H = rows.dense(n)
+            self.update(z, lambda _x: H, lambda _x: rows.h, R=np.diag(var))
+            return
+        H = rows.sparse(n)
+        P = self.P
+        HP = np.asarray(H @ P)  # (m, 6n); P is symmetric
+        S = np.asarray(H @ HP.T) + np.diag(var)
+        K = cho_solve(cho_factor(S, check_finite=False), HP, check_finite=False).T  # P H^T S^-1
+        self.y = z - rows.h
+        self.x = self.x + K @ self.y
+        X = P - K @ HP  # (I - K H) P
+        XHt = np.asarray(H @ X.T).T  # (I - K H) P H^T
+        P = X - (XHt - K * var) @ K.T  # (I-KH) P (I-KH)^T + K R K^T
+        self.P = 0.5 * (P + P.T)
+        self.K, self.S = K, S
+        self.x_post, self.P_post = self.x.copy(), self.P.copy()
+
+    def run(self, x0: FloatArray, P0: FloatArray, meas: Measurements, *,
+            truth: FloatArray | None = None,
+            progress: Callable[[int, int], None] | None = None) -> FilterRecord:
+        """Filter all epochs from ``x0`` (n, 6) with block-diagonal ``P0`` ((n,)6, 6)."""
+        s = self.schedule
+        n = self.n_sats
+        x0, P0 = _check_run_inputs(s, x0, P0, meas, truth)
+        self.x = x0.ravel().copy()
+        P = np.zeros((n, 6, n, 6))
+        P[np.arange(n), :, np.arange(n), :] = P0
+        self.P = P.reshape(6 * n, 6 * n)
+        rec = _Recorder(s.t_s, n, truth)
+        idx = np.arange(n)
+        pos = (6 * idx[:, None] + np.arange(3)).ravel()
+        for k in range(s.n_times):
+            if k:
+                self.predict_step(float(s.t_s[k] - s.t_s[k - 1]))
+            self.update_epoch(k, meas)
+            Pb = self.P.reshape(n, 6, n, 6)[idx, :, idx, :]
+            rec.record(k, self.x.reshape(n, 6), Pb, self._joint_nees(pos))
+            if progress is not None:
+                progress(k + 1, s.n_times)
+        return rec.result(n)
+
+    def _joint_nees(self, pos: IntArray) -> Callable[[FloatArray], tuple[float, float]]:
+        def nees(e: FloatArray) -> tuple[float, float]:
+            ef = e.ravel()
+            full = float(ef @ cho_solve(cho_factor(self.P, check_finite=False), ef,
+                                          check_finite=False))
+            ep = ef[pos]
+            return full, float(ep @ cho_solve(cho_factor(self.P[np.ix_(pos, pos)]), ep))
+        return nees
+
+
+__all__ = [
+    "MAX_JOINT_SATS",
+    "NEIGHBOUR_MODES",
+    "UPDATE_FORMS",
+    "FilterRecord",
+    "JointEKF",
+    "LocalEKF",
+    "RangeRows",
+    "epoch_measurements",
+    "joseph_update",
+    "propagate_step",
+    "range_rows",
+]

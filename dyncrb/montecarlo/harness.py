@@ -1,0 +1,236 @@
+"""Monte Carlo harness: trials in parallel (local processes or Dask), resumable, summarised.
+
+Layout of an output folder ``DIR``::
+
+    DIR/config.json        the settings and their fingerprint (a rerun must match them)
+    DIR/bounds.npz         the bounds the run is held against (computed once)
+    DIR/trials/trial_000017.npz   one file per finished trial, written atomically
+    DIR/summary.json       statistics (deterministic: the same for the same settings)
+    DIR/run.json           timings and where the trials ran
+    DIR/rmse_vs_bound.png  RMSE(t) against the bounds, and ANEES(t)
+
+Every trial depends only on ``(config, trial)``, so a run interrupted at any point resumes by
+running the same command again: finished trials are read back, the rest are computed, and the
+summary is the same as for an uninterrupted run.  Local runs use a process pool; given a
+scheduler address, trials run on a Dask distributed cluster (the workers need dyncrb installed,
+not the output folder: results come back to this process, which writes them).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dyncrb._progress import note
+from dyncrb._validation import ParameterError, check_int
+from dyncrb.montecarlo.bounds import compute_bounds, matching_bound
+from dyncrb.montecarlo.metrics import summarise
+from dyncrb.montecarlo.problem import MonteCarloConfig, cached_problem, run_trial
+
+_ARRAYS = ("pos_err2", "trace_pos", "nees", "nees_pos")
+
+
+def trial_path(out_dir: Path, trial: int) -> Path:
+    """File of one finished trial."""
+    return out_dir / "trials" / f"trial_{trial:06d}.npz"
+
+
+def _atomic_savez(path: Path, **arrays: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _save_trial(out_dir: Path, fingerprint: str, res: dict[str, Any]) -> None:
+    _atomic_savez(trial_path(out_dir, int(res["trial"])), fingerprint=np.str_(fingerprint),
+                  dof=res["dof"], dof_pos=res["dof_pos"], wall_s=res["wall_s"],
+                  **{k: res[k] for k in _ARRAYS})
+
+
+def _load_trial(path: Path, fingerprint: str) -> dict[str, Any] | None:
+    try:
+        with np.load(path) as f:
+            if str(f["fingerprint"]) != fingerprint:
+                return None
+            return {k: f[k] for k in (*_ARRAYS, "dof", "dof_pos", "wall_s")}
+    except (OSError, KeyError, ValueError, EOFError):
+        return None  # unreadable (e.g. a file from another version): recompute
+
+
+def _check_config(out_dir: Path, config: MonteCarloConfig) -> str:
+    fp = config.fingerprint()
+    cfile = out_dir / "config.json"
+    if cfile.is_file():
+        old = json.loads(cfile.read_text(encoding="utf-8"))
+        if old.get("fingerprint") != fp:
+            raise ParameterError(
+                f"{out_dir} holds a Monte Carlo run with other settings (fingerprint "
+                f"{old.get('fingerprint')} != {fp}); choose another --out or remove that folder")
+    cfile.write_text(json.dumps({"fingerprint": fp, "config": config.describe()}, indent=1,
+                                default=str), encoding="utf-8")
+    return fp
+
+
+def _bounds(out_dir: Path, config: MonteCarloConfig, fp: str, names: tuple[str, ...],
+            progress: bool) -> dict[str, np.ndarray]:
+    path = out_dir / "bounds.npz"
+    if path.is_file():
+        with np.load(path) as f:
+            if str(f["fingerprint"]) == fp and all(n in f for n in names):
+                return {n: f[n] for n in names}
+    note(f"bounds ({', '.join(names)}) ...", enabled=progress)
+    pb = cached_problem(config)
+    b = compute_bounds(pb, names)
+    _atomic_savez(path, fingerprint=np.str_(fp), **b)
+    return b
+
+
+def bound_names(config: MonteCarloConfig) -> tuple[str, ...]:
+    """Bounds reported for ``config``'s estimator (its matching bound first)."""
+    m = matching_bound(config.estimator, config.neighbours)
+    others = {"ekf-local": ("per_satellite", "joint"), "ekf-joint": ("joint", "per_satellite"),
+              "fg-incremental": ("joint", "per_satellite"),
+              "fg-batch": ("joint_smoothed", "joint")}[config.estimator]
+    return (m, *(o for o in others if o != m))
+
+
+def _iter_results(config: MonteCarloConfig, todo: list[int], workers: int,
+                  scheduler: str | None) -> Iterator[dict[str, Any]]:
+    if scheduler is not None:
+        try:
+            from distributed import Client, as_completed
+        except ImportError:  # pragma: no cover - distributed is a dependency
+            raise ParameterError("--scheduler needs the 'distributed' package") from None
+        with Client(scheduler) as client:
+            futures = client.map(run_trial, [config] * len(todo), todo, pure=False)
+            try:
+                for fut in as_completed(futures):
+                    yield fut.result()
+            finally:
+                client.cancel(futures)
+        return
+    if workers == 1:
+        for k in todo:
+            yield run_trial(config, k)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futs = [pool.submit(run_trial, config, k) for k in todo]
+        try:
+            for f in as_completed(futs):
+                yield f.result()
+        finally:
+            for f in futs:
+                f.cancel()
+
+
+def run_montecarlo(
+    config: MonteCarloConfig,
+    out_dir: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    figures: bool = True,
+) -> dict[str, Any]:
+    """Run (or resume) ``config.trials`` trials into ``out_dir`` and summarise them.
+
+    Parameters
+    ----------
+    config : MonteCarloConfig
+    out_dir : path
+    workers : int, optional
+        Local worker processes (default: the CPU count; 1 runs in this process).  Ignored
+        with ``scheduler``.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (e.g. ``"tcp://10.0.0.5:8786"``).
+    progress : bool
+        Show progress on stderr.
+    figures : bool
+        Draw ``rmse_vs_bound.png``.
+
+    Returns
+    -------
+    dict
+        The summary (also written to ``DIR/summary.json``).
+    """
+    out = Path(out_dir)
+    (out / "trials").mkdir(parents=True, exist_ok=True)
+    if workers is None:
+        workers = os.cpu_count() or 1
+    workers = check_int("workers", workers, low=1, high=1024)
+    t_start = time.perf_counter()
+    fp = _check_config(out, config)
+    names = bound_names(config)
+    bounds = _bounds(out, config, fp, names, progress)
+    t_bounds = time.perf_counter() - t_start
+    done: dict[int, dict[str, Any]] = {}
+    for k in range(config.trials):
+        p = trial_path(out, k)
+        if p.is_file():
+            r = _load_trial(p, fp)
+            if r is not None:
+                done[k] = r
+    todo = [k for k in range(config.trials) if k not in done]
+    resumed = len(done)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=config.trials, initial=resumed, desc=f"{config.estimator} trials",
+                   unit="trial", file=sys.stderr)
+    t_trials = time.perf_counter()
+    try:
+        for res in _iter_results(config, todo, workers, scheduler):
+            _save_trial(out, fp, res)
+            done[int(res["trial"])] = {k: res[k] for k in (*_ARRAYS, "dof", "dof_pos",
+                                                           "wall_s")}
+            if bar is not None:
+                bar.update(1)
+    except KeyboardInterrupt:
+        note(f"\ninterrupted: {len(done)} of {config.trials} trials are saved in {out}; "
+             "run the same command again to resume", enabled=progress)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    t_trials = time.perf_counter() - t_trials
+    order = sorted(done)
+    stack = {k: np.stack([done[i][k] for i in order]) for k in _ARRAYS}
+    summary = summarise(config.scenario.t_s, stack["pos_err2"], stack["nees"], stack["nees_pos"],
+                        int(done[order[0]]["dof"]), int(done[order[0]]["dof_pos"]), bounds,
+                        names[0], t_converged_s=config.t_converged_s,
+                        t_nees_s=config.nees_from_s, trace_pos=stack["trace_pos"])
+    summary["estimator"] = config.estimator
+    summary["neighbours"] = config.neighbours if config.estimator == "ekf-local" else None
+    summary["q_m2_s3"] = config.q_m2_s3
+    summary["anchored"] = config.anchored
+    summary["n_sats"] = int(stack["pos_err2"].shape[2])
+    summary["fingerprint"] = fp
+    (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    wall = np.array([float(done[i]["wall_s"]) for i in order])
+    run = {"trials_resumed": resumed, "trials_run": len(todo), "workers": workers,
+           "scheduler": scheduler, "bounds_s": t_bounds, "trials_s": t_trials,
+           "trial_wall_s_mean": float(wall.mean()), "trial_wall_s_max": float(wall.max())}
+    (out / "run.json").write_text(json.dumps(run, indent=1), encoding="utf-8")
+    if figures:
+        from dyncrb.plotting.montecarlo import plot_montecarlo
+
+        plot_montecarlo(summary, out / "rmse_vs_bound.png")
+    return summary
+
+
+__all__ = ["bound_names", "run_montecarlo", "trial_path"]

@@ -1,0 +1,275 @@
+"""One Monte Carlo problem: its configuration, the shared set-up and one trial.
+
+A :class:`MonteCarloConfig` fixes everything that defines the statistics (scenario, estimator,
+process noise, prior, schedule, seed).  :func:`build_problem` computes what every trial shares:
+the nominal trajectory with its STMs and the measurement schedule.  :func:`run_trial` runs one
+trial from ``(config, trial)`` alone, so it gives the same numbers on any worker: the truth
+(nominal, or with process noise), the noisy ranges, the initial estimate drawn from the prior,
+and the estimator's errors and NEES.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dyncrb._typing import FloatArray
+from dyncrb._validation import ParameterError, check_int, check_range
+from dyncrb.measurement.simulate import (
+    Schedule,
+    make_schedule,
+    simulate_measurements,
+    simulate_truth,
+    trial_generators,
+)
+from dyncrb.propagation.initial import initial_states
+from dyncrb.propagation.j2 import propagate_numerical
+from dyncrb.propagation.trajectory import Trajectory
+from dyncrb.scenario import Scenario
+from dyncrb.simulation import scenario_geometry
+
+ESTIMATORS = ("ekf-local", "ekf-joint", "fg-batch", "fg-incremental")
+NEIGHBOURS = ("naive", "consistent", "truth")
+# entropy tag of the outage pattern's stream, distinct from every trial's SeedSequence(seed, (k,))
+_OUTAGE_TAG = 0x6F757467
+
+
+@dataclass(frozen=True)
+class MonteCarloConfig:
+    """Everything that defines a Monte Carlo run's statistics.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    estimator : {"ekf-local", "ekf-joint", "fg-batch", "fg-incremental"}
+    trials : int
+        Number of trials (1 ... 100000).
+    seed : int
+        Root seed: trial ``k`` uses ``SeedSequence(seed).spawn(trials)[k]``.
+    q_m2_s3 : float
+        White-acceleration intensity [m^2/s^3] of the truth and of the estimator (0 ... 1).
+    prior_sigma_m, prior_sigma_m_s : float
+        Standard deviations of the initial estimate per axis [m, m/s] (> 0).
+    anchored : bool
+        Use the scenario's ground stations (False: inter-satellite ranges only).
+    neighbours : {"naive", "consistent", "truth"}
+        Neighbour handling of the decentralised EKF (ignored by the others).
+    outage_probability : float
+        Probability that a scheduled range is dropped (one fixed pattern for all trials).
+    window_epochs : int
+        Epochs per window of the factor-graph smoothers (0: the whole span).
+    t_converged_s : float
+        Start of the window over which efficiency is summarised [s].
+    t_nees_s : float or None
+        Start of the ANEES window [s] (default ``t_converged_s``).
+    """
+
+    scenario: Scenario
+    estimator: str = "ekf-local"
+    trials: int = 100
+    seed: int = 0
+    q_m2_s3: float = 0.0
+    prior_sigma_m: float = 1000.0
+    prior_sigma_m_s: float = 1.0
+    anchored: bool = True
+    neighbours: str = "consistent"
+    outage_probability: float = 0.0
+    window_epochs: int = 0
+    t_converged_s: float = 1000.0
+    t_nees_s: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.estimator not in ESTIMATORS:
+            raise ParameterError(f"estimator = {self.estimator!r} is not one of "
+                                 f"{', '.join(ESTIMATORS)}")
+        if self.neighbours not in NEIGHBOURS:
+            raise ParameterError(f"neighbours = {self.neighbours!r} is not one of "
+                                 f"{', '.join(NEIGHBOURS)}")
+        check_int("trials", self.trials, low=1, high=100_000)
+        check_int("seed", self.seed, low=0, high=2**63 - 1)
+        check_range("q_m2_s3", self.q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")
+        check_range("prior_sigma_m", self.prior_sigma_m, low=0.0, low_inclusive=False,
+                    high=1e6, unit="m")
+        check_range("prior_sigma_m_s", self.prior_sigma_m_s, low=0.0, low_inclusive=False,
+                    high=1e3, unit="m/s")
+        check_range("outage_probability", self.outage_probability, low=0.0, high=1.0,
+                    high_inclusive=False)
+        check_int("window_epochs", self.window_epochs, low=0)
+        span = float(self.scenario.t_s[-1])
+        check_range("t_converged_s", self.t_converged_s, low=0.0, high=span, unit="s")
+        if self.t_nees_s is not None:
+            check_range("t_nees_s", self.t_nees_s, low=0.0, high=span, unit="s")
+
+    @property
+    def nees_from_s(self) -> float:
+        """Start of the ANEES window [s]."""
+        return self.t_converged_s if self.t_nees_s is None else self.t_nees_s
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready description (the scenario by its settings)."""
+        d = {k: v for k, v in asdict(self).items() if k != "scenario"}
+        d["scenario"] = self.scenario.to_dict()
+        st = self.scenario.ground.stations
+        d["stations_hash"] = hashlib.sha256(np.ascontiguousarray(st.ecef_m()).tobytes()
+                                            ).hexdigest()[:16] if st.n_stations else ""
+        return d
+
+    def fingerprint(self, *, with_trials: bool = False) -> str:
+        """Hash of the settings that define one trial's numbers (not the trial count)."""
+        d = self.describe()
+        if not with_trials:
+            d.pop("trials")
+            d.pop("t_converged_s")
+            d.pop("t_nees_s")
+        d["scenario"].pop("source", None)
+        text = json.dumps(d, sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """What all trials of a configuration share.
+
+    Attributes
+    ----------
+    nominal : Trajectory
+        The nominal (noise-free) trajectory with cumulative STMs.
+    schedule : Schedule
+    P0 : ndarray, shape (6, 6)
+        Prior covariance of every satellite.
+    """
+
+    config: MonteCarloConfig
+    nominal: Trajectory
+    schedule: Schedule
+    P0: FloatArray
+
+    @property
+    def truth_states(self) -> FloatArray:
+        """Nominal states, shape (n_t, n, 6)."""
+        return self.nominal.states()
+
+
+def prior_covariance(sigma_m: float, sigma_m_s: float) -> FloatArray:
+    """Diagonal 6 x 6 prior covariance ``diag(s_r^2 I3, s_v^2 I3)``."""
+    return np.diag([sigma_m**2] * 3 + [sigma_m_s**2] * 3)
+
+
+def build_problem(config: MonteCarloConfig) -> Problem:
+    """Nominal trajectory (with STMs), geometry and the measurement schedule."""
+    sc = config.scenario
+    r0, v0 = initial_states(sc.constellation, sc.propagation.init)
+    nominal = propagate_numerical(r0, v0, sc.t_s, rtol=sc.propagation.rtol, with_stm=True)
+    geo = scenario_geometry(sc, nominal)
+    m = sc.measurement
+    schedule = make_schedule(nominal.t_s, geo.links, geo.link_active, nominal.n_sats,
+                             m.sigma_m, gs_visible=geo.gs_visible, r_gs_m=geo.r_gs_m,
+                             sigma_gs_m=1.0 / math.sqrt(m.gamma_gs_per_m2))
+    if not config.anchored:
+        schedule = schedule.without_stations()
+    if config.outage_probability > 0:
+        rng = np.random.default_rng(np.random.SeedSequence([config.seed, _OUTAGE_TAG]))
+        schedule = schedule.with_outages(config.outage_probability, rng=rng)
+    return Problem(config=config, nominal=nominal, schedule=schedule,
+                   P0=prior_covariance(config.prior_sigma_m, config.prior_sigma_m_s))
+
+
+_CACHE: dict[str, Problem] = {}
+
+
+def cached_problem(config: MonteCarloConfig) -> Problem:
+    """:func:`build_problem`, computed once per process and configuration."""
+    key = config.fingerprint()
+    if key not in _CACHE:
+        _CACHE.clear()
+        _CACHE[key] = build_problem(config)
+    return _CACHE[key]
+
+
+def run_trial(config: MonteCarloConfig, trial: int, problem: Problem | None = None
+              ) -> dict[str, Any]:
+    """Run trial ``trial`` of ``config``; returns its per-epoch statistics.
+
+    Returns
+    -------
+    dict
+        ``pos_err2`` and ``trace_pos`` (n_t, n_sats) float32 [m^2]: squared position error
+        and the estimator's own ``tr P_pos``; ``nees``, ``nees_pos`` (n_t,) and their degrees
+        of freedom ``dof``, ``dof_pos``; ``wall_s``.
+    """
+    from threadpoolctl import threadpool_limits
+
+    check_int("trial", trial, low=0, high=config.trials - 1)
+    pb = cached_problem(config) if problem is None else problem
+    t0 = time.perf_counter()
+    with threadpool_limits(limits=1, user_api="blas"):
+        # one BLAS thread per trial: trials run in parallel, and small products are faster so
+        # (and the numbers do not depend on the machine's thread count)
+        record = _run_trial(pb, trial)
+    return {
+        "trial": trial,
+        "pos_err2": record.pos_err2.astype(np.float32),
+        "trace_pos": record.trace_pos.astype(np.float32),
+        "nees": record.nees,
+        "nees_pos": record.nees_pos,
+        "dof": record.dof,
+        "dof_pos": record.dof_pos,
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def trial_truth_and_measurements(pb: Problem, trial: int) -> tuple[FloatArray, Any, FloatArray]:
+    """The true states (n_t, n, 6), the noisy ranges and the initial estimate of one trial."""
+    cfg = pb.config
+    g = trial_generators(cfg.seed, trial)
+    nom = pb.nominal
+    if cfg.q_m2_s3 > 0:
+        tr = simulate_truth(nom.r_m[0], nom.v_m_s[0], nom.t_s, q_m2_s3=cfg.q_m2_s3,
+                            rng=g["process"], rtol=cfg.scenario.propagation.rtol)
+        truth = tr.states()
+    else:
+        truth = nom.states()
+    meas = simulate_measurements(pb.schedule, truth[..., :3], rng_isl=g["isl"], rng_gs=g["gs"])
+    L0 = np.linalg.cholesky(pb.P0)
+    x0 = truth[0] + g["prior"].standard_normal(truth[0].shape) @ L0.T
+    return truth, meas, x0
+
+
+def _run_trial(pb: Problem, trial: int) -> Any:
+    cfg = pb.config
+    truth, meas, x0 = trial_truth_and_measurements(pb, trial)
+    rtol = cfg.scenario.propagation.rtol
+    if cfg.estimator == "ekf-local":
+        from dyncrb.estimation.ekf import LocalEKF
+
+        return LocalEKF(pb.schedule, neighbours=cfg.neighbours, q_m2_s3=cfg.q_m2_s3,
+                        rtol=rtol).run(x0, pb.P0, meas, truth=truth)
+    if cfg.estimator == "ekf-joint":
+        from dyncrb.estimation.ekf import JointEKF
+
+        return JointEKF(pb.schedule, q_m2_s3=cfg.q_m2_s3, rtol=rtol).run(
+            x0, pb.P0, meas, truth=truth)
+    from dyncrb.estimation.factor_graph import run_smoother
+
+    return run_smoother(cfg.estimator, pb.schedule, x0, pb.P0, meas, q_m2_s3=cfg.q_m2_s3,
+                        truth=truth, window_epochs=cfg.window_epochs, rtol=rtol)
+
+
+__all__ = [
+    "ESTIMATORS",
+    "NEIGHBOURS",
+    "MonteCarloConfig",
+    "Problem",
+    "build_problem",
+    "cached_problem",
+    "prior_covariance",
+    "run_trial",
+    "trial_truth_and_measurements",
+]

@@ -23,6 +23,7 @@ At the last epoch the smoothing bound equals the filtering PCRB; before it, it i
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -52,6 +53,27 @@ def _backward(J_next: FloatArray, Phi: FloatArray, G_sat: FloatArray | None) -> 
     return _congruence_blockdiag(J_next, Phi)
 
 
+def _deterministic_pass(n_t: int, n: int, Phi: FloatArray, Jm: Callable[[int], FloatArray],
+                        J0: FloatArray, on_epoch: Callable[[int, FloatArray, FloatArray], None]
+                        ) -> None:
+    """Q = 0: every state is a function of x_0, so ``J_{k|N} = C_k^-T J_{0|N} C_k^-1`` with
+    the cumulative STM ``C_k`` and ``J_{0|N} = J_0 + sum_k C_k^T J^m_k C_k``."""
+    cum = np.empty((n_t, n, 6, 6))
+    cum[0] = np.eye(6)
+    for k in range(1, n_t):
+        cum[k] = Phi[k - 1] @ cum[k - 1]
+    J = J0.copy()
+    for k in range(n_t):
+        J += _congruence_blockdiag(Jm(k), cum[k])
+    P0, sing = covariance_bound(J)
+    if sing:
+        return
+    inv = np.linalg.inv(cum)
+    for k in range(n_t):
+        Ck_t = np.swapaxes(cum[k], -1, -2)
+        on_epoch(k, _congruence_blockdiag(J, inv[k]), _congruence_blockdiag(P0, Ck_t))
+
+
 def joint_smoothing_bound(
     t_s: FloatArray,
     r_m: FloatArray,
@@ -72,6 +94,35 @@ def joint_smoothing_bound(
     information is singular.
     """
     n_t, n = r_m.shape[:2]
+    out = np.full((n_t, n), np.inf)
+    idx = np.arange(n)
+
+    def record(k: int, _J: FloatArray, P: FloatArray) -> None:
+        out[k] = np.trace(P.reshape(n, 6, n, 6)[idx, :3, idx, :3], axis1=-2, axis2=-1)
+
+    smoothed_information_pass(r_m, Phi, links, link_active, gamma_per_m2, record, G_sat=G_sat,
+                              gs_visible=gs_visible, r_gs_m=r_gs_m,
+                              gamma_gs_per_m2=gamma_gs_per_m2, J0_diag=J0_diag)
+    return out
+
+
+def smoothed_information_pass(
+    r_m: FloatArray,
+    Phi: FloatArray,
+    links: IntArray,
+    link_active: BoolArray,
+    gamma_per_m2: float,
+    on_epoch: Callable[[int, FloatArray, FloatArray], None],
+    *,
+    G_sat: FloatArray | None = None,
+    gs_visible: tuple[IntArray, IntArray, IntArray] | None = None,
+    r_gs_m: FloatArray | None = None,
+    gamma_gs_per_m2: float | None = None,
+    J0_diag: FloatArray | None = None,
+) -> None:
+    """Call ``on_epoch(k, J_s, P_s)`` with the smoothed information ``J_{k|N}`` (6n x 6n) and
+    its inverse at every epoch where it is not singular (Jacobians at ``r_m`` and ``Phi``)."""
+    n_t, n = r_m.shape[:2]
     D, L = measurement_blocks(r_m, links, link_active, gamma_per_m2, gs_visible, r_gs_m,
                               gamma_gs_per_m2)
 
@@ -82,6 +133,11 @@ def joint_smoothing_bound(
         Lm[:, :3, :3] = L[k]
         return joint_information_dense(Dm, Lm, links)
 
+    D0 = np.zeros((n, 6, 6)) if J0_diag is None else np.asarray(J0_diag, dtype=float)
+    if G_sat is None:
+        _deterministic_pass(n_t, n, Phi, Jm, joint_information_dense(
+            D0, np.zeros((links.shape[0], 6, 6)), links), on_epoch)
+        return
     # backward pass, keeping checkpoints every `seg` epochs
     seg = max(1, math.isqrt(n_t))
     checkpoints: dict[int, FloatArray] = {}
@@ -91,10 +147,7 @@ def joint_smoothing_bound(
             checkpoints[k] = Jb
         if k:
             Jb = _backward(Jb + Jm(k), Phi[k - 1], G_sat)
-    out = np.full((n_t, n), np.inf)
-    D0 = np.zeros((n, 6, 6)) if J0_diag is None else np.asarray(J0_diag, dtype=float)
     Jf = joint_information_dense(D0, np.zeros((links.shape[0], 6, 6)), links)
-    idx = np.arange(n)
     for start in range(0, n_t, seg):
         stop = min(start + seg, n_t)
         # recompute the backward information of this segment from the next checkpoint
@@ -110,10 +163,10 @@ def joint_smoothing_bound(
             if k:
                 Jf = _predict_dense_blockdiag(Jf, Phi[k - 1], G_sat)
             Jf = Jf + Jm(k)
-            P, sing = covariance_bound(Jf + seg_b[k])
+            Js = Jf + seg_b[k]
+            P, sing = covariance_bound(Js)
             if not sing:
-                out[k] = np.trace(P.reshape(n, 6, n, 6)[idx, :3, idx, :3], axis1=-2, axis2=-1)
-    return out
+                on_epoch(k, Js, P)
 
 
-__all__ = ["joint_smoothing_bound"]
+__all__ = ["joint_smoothing_bound", "smoothed_information_pass"]

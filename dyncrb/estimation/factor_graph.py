@@ -1,0 +1,315 @@
+"""Factor-graph smoothers with gtsam: batch Gauss-Newton over the span (``fg-batch``).
+
+Design
+------
+gtsam's nonlinear optimisers call a Python ``CustomFactor`` once per factor and iteration;
+with ~10^5 range factors per orbit that callback overhead dominates (measured in
+``studies/benchmark_estimators.py``).  dyncrb therefore linearises *all* factors at once with
+numpy (ranges, station ranges, dynamics through the STMs, prior) and hands gtsam the
+whitened **linear** factors (``JacobianFactor``) to solve: gtsam does what it is best at, the
+sparse elimination (COLAMD ordering, multifrontal Cholesky) of the Gauss-Newton system, and
+Python does one vectorised linearisation per iteration.  Steps are halved while the cost does not
+decrease (a backtracking Gauss-Newton).
+
+Two parametrisations:
+
+* ``q = 0`` (deterministic dynamics): the unknowns are the initial states ``x_0`` of all
+  satellites (6 n), every epoch's state being ``x_k = phi_k(x_0)``; a range at epoch k has the
+  Jacobian ``u^T Phi_k(x_0)[:3]`` on each end.  All ranges of one link over the span make one
+  factor (two keys), all station ranges of a satellite one factor (one key).
+* ``q > 0``: the unknowns are the states of every satellite at every epoch (keys
+  ``k n + i``), with dynamics factors ``Q^{-1/2} (x_{k+1} - f(x_k))`` (Jacobians
+  ``[-Q^{-1/2} Phi, Q^{-1/2}]``), one range factor per link and epoch and the prior on ``x_0``.
+
+Gauge: every graph carries the prior on ``x_0``, so anchorless graphs are well posed (the
+rotation about the Earth's axis is held by the prior instead of making the system
+indeterminate).
+
+Covariances (for the NEES): for ``q = 0`` the inverse Gauss-Newton Hessian of ``x_0`` from
+gtsam (``GaussianFactorGraph.hessian``) mapped through the STMs; for ``q > 0`` the smoothed
+information of every epoch from the two-filter recursion of
+:mod:`dyncrb.bounds.smoothing`, evaluated with the smoother's own final linearisation.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gtsam
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+
+from dyncrb._typing import FloatArray
+from dyncrb._validation import ParameterError
+from dyncrb.bounds.pcrb import white_acceleration_q
+from dyncrb.estimation.ekf import FilterRecord
+from dyncrb.measurement.simulate import Measurements, Schedule
+from dyncrb.propagation.j2 import propagate_numerical
+
+SMOOTHERS = ("fg-batch", "fg-incremental")
+
+
+def _unit(m: int) -> Any:
+    return gtsam.noiseModel.Unit.Create(m)
+
+
+def _groups(keys: np.ndarray) -> list[np.ndarray]:
+    """Row indices grouped by equal ``keys`` (stable)."""
+    order = np.argsort(keys, kind="stable")
+    bounds = np.flatnonzero(np.diff(keys[order])) + 1
+    return np.split(order, bounds)
+
+
+class _Q0Problem:
+    """Batch least squares over the initial states (deterministic dynamics)."""
+
+    def __init__(self, schedule: Schedule, meas: Measurements, x_prior: FloatArray,
+                 P0: FloatArray, rtol: float) -> None:
+        self.s = schedule
+        self.n = schedule.n_sats
+        self.rtol = rtol
+        self.x_prior = x_prior
+        self.Linv = np.linalg.inv(np.linalg.cholesky(P0))
+        self.k_l, self.l_l = np.nonzero(schedule.link_active)
+        self.z_l = meas.isl_m[self.k_l, self.l_l]
+        self.link_rows = _groups(self.l_l)
+        self.z_g = meas.gs_m
+        self.gs_rows = _groups(schedule.gs_sat) if schedule.gs_sat.size else []
+
+    def trajectory(self, x0: FloatArray) -> Any:
+        return propagate_numerical(x0[:, :3], x0[:, 3:], self.s.t_s, rtol=self.rtol,
+                                   with_stm=True)
+
+    def linearise(self, x0: FloatArray) -> tuple[gtsam.GaussianFactorGraph, float]:
+        s, n = self.s, self.n
+        tr = self.trajectory(x0)
+        r, Phi = tr.r_m, tr.stm
+        g = gtsam.GaussianFactorGraph()
+        cost = 0.0
+        i, j = s.links[self.l_l, 0], s.links[self.l_l, 1]
+        d = r[self.k_l, j] - r[self.k_l, i]
+        h = np.linalg.norm(d, axis=-1)
+        u = d / h[:, None]
+        Aj = np.einsum("mc,mcd->md", u, Phi[self.k_l, j, :3, :]) / s.sigma_m
+        Ai = -np.einsum("mc,mcd->md", u, Phi[self.k_l, i, :3, :]) / s.sigma_m
+        b = (self.z_l - h) / s.sigma_m
+        cost += float(b @ b)
+        L = s.links
+        for rows in self.link_rows:
+            li = int(self.l_l[rows[0]])
+            g.add(gtsam.JacobianFactor(int(L[li, 0]), Ai[rows], int(L[li, 1]), Aj[rows],
+                                       b[rows], _unit(rows.size)))
+        if self.gs_rows:
+            kt, ks = s.gs_t, s.gs_sat
+            dg = r[kt, ks] - s.r_gs_m[kt, s.gs_idx]
+            hg = np.linalg.norm(dg, axis=-1)
+            ug = dg / hg[:, None]
+            Ag = np.einsum("mc,mcd->md", ug, Phi[kt, ks, :3, :]) / s.sigma_gs_m
+            bg = (self.z_g - hg) / s.sigma_gs_m
+            cost += float(bg @ bg)
+            for rows in self.gs_rows:
+                g.add(gtsam.JacobianFactor(int(ks[rows[0]]), Ag[rows], bg[rows],
+                                           _unit(rows.size)))
+        bp = (self.x_prior - x0) @ self.Linv.T
+        cost += float(np.sum(bp * bp))
+        for k in range(n):
+            g.add(gtsam.JacobianFactor(k, self.Linv, bp[k], _unit(6)))
+        return g, cost
+
+
+def _gauss_newton(lin: Any, x: FloatArray, *, max_iter: int, tol_m: float
+                  ) -> tuple[FloatArray, gtsam.GaussianFactorGraph, int]:
+    """Backtracking Gauss-Newton: ``lin(x) -> (linear graph, cost)``; the update is gtsam's
+    solution of the linear graph, keyed 0 ... x.size / 6 - 1 in ``x``'s row order."""
+    g, cost = lin(x)
+    shape = x.shape
+    keys = list(range(int(np.prod(shape[:-1]))))
+    for it in range(1, max_iter + 1):
+        delta = np.asarray(g.optimize().vector(keys)).reshape(shape)
+        step = 1.0
+        while True:
+            x_new = x + step * delta
+            g_new, cost_new = lin(x_new)
+            if cost_new <= cost * (1 + 1e-12) or step < 1e-3:
+                break
+            step *= 0.5
+        x, g, cost = x_new, g_new, cost_new
+        if np.max(np.abs(step * delta[..., :3])) < tol_m:
+            return x, g, it
+    return x, g, max_iter
+
+
+def batch_smoother_q0(schedule: Schedule, x0: FloatArray, P0: FloatArray,
+                      meas: Measurements, *, truth: FloatArray | None = None,
+                      rtol: float = 1e-11, max_iter: int = 10, tol_m: float = 1e-4
+                      ) -> FilterRecord:
+    """Batch smoother with deterministic dynamics (see the module docstring)."""
+    n = schedule.n_sats
+    pb = _Q0Problem(schedule, meas, x0, P0, rtol)
+    x, g, _ = _gauss_newton(pb.linearise, x0.copy(), max_iter=max_iter, tol_m=tol_m)
+    Lam, _ = g.hessian()  # keys 0 ... n - 1 in order
+    P_init = np.linalg.inv(Lam)
+    tr = pb.trajectory(x)
+    Phi = tr.stm
+    X = tr.states()
+    n_t = X.shape[0]
+    idx = np.arange(n)
+    P4 = P_init.reshape(n, 6, n, 6)
+    Pd = P4[idx, :, idx, :]
+    blocks = Phi @ Pd[None] @ np.swapaxes(Phi, -1, -2)  # (n_t, n, 6, 6)
+    pos_err2 = np.full((n_t, n), np.nan)
+    nees = np.full(n_t, np.nan)
+    nees_pos = np.full(n_t, np.nan)
+    if truth is not None:
+        E = X - truth
+        pos_err2 = np.sum(E[..., :3] ** 2, axis=-1)
+        for k in range(n_t):
+            y = np.linalg.solve(Phi[k], E[k][..., None])[..., 0].ravel()  # Phi^-1 e
+            nees[k] = float(y @ Lam @ y)
+            Bp = np.einsum("iab,ibjc->iajc", Phi[k, :, :3, :], P4)
+            Pp = np.einsum("iajc,jdc->iajd", Bp, Phi[k, :, :3, :]).reshape(3 * n, 3 * n)
+            ep = E[k, :, :3].ravel()
+            nees_pos[k] = float(ep @ cho_solve(cho_factor(Pp, check_finite=False), ep,
+                                               check_finite=False))
+    return FilterRecord(t_s=schedule.t_s, x=X, pos_err2=pos_err2,
+                        trace_pos=np.trace(blocks[..., :3, :3], axis1=-2, axis2=-1),
+                        nees=nees, nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
+
+
+class _SpaceTimeProblem:
+    """Batch least squares over every epoch's states with white-acceleration process noise."""
+
+    def __init__(self, schedule: Schedule, meas: Measurements, x_prior: FloatArray,
+                 P0: FloatArray, q: float, rtol: float) -> None:
+        self.s, self.n, self.rtol = schedule, schedule.n_sats, rtol
+        self.x_prior = x_prior
+        self.Linv = np.linalg.inv(np.linalg.cholesky(P0))
+        dt = np.diff(schedule.t_s)
+        if np.ptp(dt) > 1e-9 * dt[0]:
+            raise ParameterError("fg-batch with q > 0 needs a uniform time grid")
+        self.dt = float(dt[0])
+        self.W = np.linalg.inv(np.linalg.cholesky(white_acceleration_q(self.dt, q)))
+        self.k_l, self.l_l = np.nonzero(schedule.link_active)
+        self.z_l = meas.isl_m[self.k_l, self.l_l]
+        self.z_g = meas.gs_m
+
+    def step(self, X: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Flow and STM of one step from every epoch but the last, (n_t - 1, n, 6[, 6])."""
+        n_t, n = X.shape[:2]
+        flat = X[:-1].reshape(-1, 6)
+        tr = propagate_numerical(flat[:, :3], flat[:, 3:], np.array([0.0, self.dt]),
+                                 rtol=self.rtol, with_stm=True)
+        f = np.concatenate([tr.r_m[-1], tr.v_m_s[-1]], axis=-1).reshape(n_t - 1, n, 6)
+        return f, tr.stm[-1].reshape(n_t - 1, n, 6, 6)
+
+    def linearise(self, X: FloatArray) -> tuple[gtsam.GaussianFactorGraph, float]:
+        s, n = self.s, self.n
+        n_t = X.shape[0]
+        g = gtsam.GaussianFactorGraph()
+        f, Phi = self.step(X)
+        e = np.einsum("ab,kib->kia", self.W, X[1:] - f)  # whitened dynamics residual
+        A0 = -np.einsum("ab,kibc->kiac", self.W, Phi)
+        cost = float(np.sum(e * e))
+        u6 = _unit(6)
+        for k in range(n_t - 1):
+            for i in range(n):
+                g.add(gtsam.JacobianFactor(k * n + i, A0[k, i], (k + 1) * n + i, self.W,
+                                           -e[k, i], u6))
+        r = X[..., :3]
+        i, j = s.links[self.l_l, 0], s.links[self.l_l, 1]
+        d = r[self.k_l, j] - r[self.k_l, i]
+        h = np.linalg.norm(d, axis=-1)
+        u = d / h[:, None] / s.sigma_m
+        b = (self.z_l - h) / s.sigma_m
+        cost += float(b @ b)
+        u1 = _unit(1)
+        ki = self.k_l * n + i
+        kj = self.k_l * n + j
+        A = np.zeros((u.shape[0], 1, 6))
+        A[:, 0, :3] = u
+        for m in range(u.shape[0]):
+            g.add(gtsam.JacobianFactor(int(ki[m]), -A[m], int(kj[m]), A[m], b[m:m + 1], u1))
+        if s.gs_t.size:
+            kt, ks = s.gs_t, s.gs_sat
+            dg = r[kt, ks] - s.r_gs_m[kt, s.gs_idx]
+            hg = np.linalg.norm(dg, axis=-1)
+            Ag = np.zeros((kt.size, 1, 6))
+            Ag[:, 0, :3] = dg / hg[:, None] / s.sigma_gs_m
+            bg = (self.z_g - hg) / s.sigma_gs_m
+            cost += float(bg @ bg)
+            key = kt * n + ks
+            for m in range(kt.size):
+                g.add(gtsam.JacobianFactor(int(key[m]), Ag[m], bg[m:m + 1], u1))
+        bp = (self.x_prior - X[0]) @ self.Linv.T
+        cost += float(np.sum(bp * bp))
+        for k in range(n):
+            g.add(gtsam.JacobianFactor(k, self.Linv, bp[k], u6))
+        return g, cost
+
+
+def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
+                             meas: Measurements, *, q_m2_s3: float,
+                             truth: FloatArray | None = None, rtol: float = 1e-11,
+                             max_iter: int = 10, tol_m: float = 1e-4) -> FilterRecord:
+    """Batch smoother with process noise over every epoch's states (module docstring)."""
+    from dyncrb.bounds.smoothing import smoothed_information_pass
+
+    n = schedule.n_sats
+    pb = _SpaceTimeProblem(schedule, meas, x0, P0, q_m2_s3, rtol)
+    # initial guess: the prior mean propagated without noise
+    init = propagate_numerical(x0[:, :3], x0[:, 3:], schedule.t_s, rtol=rtol).states()
+    X, _, _ = _gauss_newton(pb.linearise, init, max_iter=max_iter, tol_m=tol_m)
+    n_t = X.shape[0]
+    pos_err2 = np.full((n_t, n), np.nan)
+    nees = np.full(n_t, np.nan)
+    nees_pos = np.full(n_t, np.nan)
+    trace_pos = np.full((n_t, n), np.nan)
+    E = None if truth is None else X - truth
+    if E is not None:
+        pos_err2 = np.sum(E[..., :3] ** 2, axis=-1)
+    _, Phi = pb.step(X)
+    G = np.linalg.cholesky(white_acceleration_q(pb.dt, q_m2_s3))
+    idx = np.arange(n)
+
+    def on_epoch(k: int, Js: FloatArray, Ps: FloatArray) -> None:
+        Pb = Ps.reshape(n, 6, n, 6)[idx, :, idx, :]
+        trace_pos[k] = np.trace(Pb[:, :3, :3], axis1=-2, axis2=-1)
+        if E is None:
+            return
+        ef = E[k].ravel()
+        nees[k] = float(ef @ Js @ ef)
+        pos = (6 * idx[:, None] + np.arange(3)).ravel()
+        ep = ef[pos]
+        nees_pos[k] = float(ep @ cho_solve(cho_factor(Ps[np.ix_(pos, pos)],
+                                                      check_finite=False), ep,
+                                           check_finite=False))
+
+    s = schedule
+    smoothed_information_pass(
+        X[..., :3], Phi, s.links, s.link_active, 1.0 / s.sigma_m**2, on_epoch, G_sat=G,
+        gs_visible=s.gs_visible if s.anchored else None, r_gs_m=s.r_gs_m,
+        gamma_gs_per_m2=1.0 / s.sigma_gs_m**2,
+        J0_diag=np.broadcast_to(np.linalg.inv(P0), (n, 6, 6)))
+    return FilterRecord(t_s=s.t_s, x=X, pos_err2=pos_err2, trace_pos=trace_pos, nees=nees,
+                        nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
+
+
+def run_smoother(kind: str, schedule: Schedule, x0: FloatArray, P0: FloatArray,
+                 meas: Measurements, *, q_m2_s3: float, truth: FloatArray | None = None,
+                 window_epochs: int = 0, rtol: float = 1e-11) -> FilterRecord:
+    """Run the smoother ``kind`` ("fg-batch" or "fg-incremental") over the schedule's span."""
+    if kind not in SMOOTHERS:
+        raise ParameterError(f"smoother = {kind!r} is not one of {', '.join(SMOOTHERS)}")
+    if kind == "fg-incremental":
+        raise ParameterError("fg-incremental is not implemented yet; use fg-batch, "
+                             "ekf-joint or ekf-local")
+    if window_epochs:
+        raise ParameterError("fg-batch smooths the whole span; shorten it with --duration-s "
+                             "instead of --window-epochs")
+    if q_m2_s3 == 0.0:
+        return batch_smoother_q0(schedule, x0, P0, meas, truth=truth, rtol=rtol)
+    return batch_smoother_spacetime(schedule, x0, P0, meas, q_m2_s3=q_m2_s3, truth=truth,
+                                    rtol=rtol)
+
+
+__all__ = ["SMOOTHERS", "batch_smoother_q0", "batch_smoother_spacetime", "run_smoother"]

@@ -1,0 +1,234 @@
+"""Measurement simulator, EKFs and the factor-graph smoother against filterpy and the bounds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from filterpy.kalman import ExtendedKalmanFilter
+
+from dyncrb.bounds.dynamic import per_satellite_pcrb
+from dyncrb.bounds.fim import per_satellite_fim
+from dyncrb.bounds.joint import joint_pcrb_dense, step_transition_matrices
+from dyncrb.bounds.pcrb import white_acceleration_q
+from dyncrb.estimation.ekf import JointEKF, LocalEKF, joseph_update, propagate_step
+from dyncrb.estimation.factor_graph import batch_smoother_q0
+from dyncrb.measurement.simulate import (
+    simulate_measurements,
+    simulate_truth,
+    trial_generators,
+    true_ranges,
+)
+from dyncrb.montecarlo.bounds import compute_bounds
+from dyncrb.montecarlo.problem import MonteCarloConfig, build_problem, trial_truth_and_measurements
+
+# a fast test constellation: Walker 36/6/1 at 2000 km (links up to 11000 km), 20 s steps
+SMALL = (("n_planes = 72", "n_planes = 6"), ("sats_per_plane = 22", "sats_per_plane = 6"),
+         ("altitude_km = 550.0", "altitude_km = 2000.0"),
+         ("max_range_km = 5016.0", "max_range_km = 11000.0"),
+         ("duration_s = 5730.0", "duration_s = 600.0"), ("step_s = 10.0", "step_s = 20.0"))
+
+
+@pytest.fixture
+def small_problem(load_variant):
+    def make(**kw):
+        cfg = MonteCarloConfig(scenario=load_variant(*SMALL), t_converged_s=0.0, **kw)
+        return build_problem(cfg)
+    return make
+
+
+def test_trial_streams_are_the_spawned_children():
+    ss = np.random.SeedSequence(7).spawn(5)
+    for k in (0, 3):
+        ref = [np.random.default_rng(c).standard_normal(4) for c in ss[k].spawn(4)]
+        got = [g.standard_normal(4) for g in trial_generators(7, k).values()]
+        for a, b in zip(ref, got, strict=True):
+            np.testing.assert_array_equal(a, b)
+    a = trial_generators(7, 0)["isl"].standard_normal(8)
+    b = trial_generators(7, 1)["isl"].standard_normal(8)
+    assert not np.allclose(a, b)
+
+
+def test_range_noise_has_the_scheduled_sigma(small_problem):
+    pb = small_problem()
+    s = pb.schedule
+    g = trial_generators(3, 0)
+    clean = true_ranges(s, pb.nominal.r_m)
+    m = simulate_measurements(s, pb.nominal.r_m, rng_isl=g["isl"], rng_gs=g["gs"])
+    res = (m.isl_m - clean.isl_m)[s.link_active]
+    n = res.size
+    assert n > 1000
+    assert abs(res.mean()) < 4 * s.sigma_m / np.sqrt(n)
+    assert abs(res.std() / s.sigma_m - 1) < 4 / np.sqrt(2 * n)
+    assert np.all(np.isnan(m.isl_m[~s.link_active]))
+    assert s.gs_t.size > 0 and np.all(np.diff(s.gs_t) >= 0)
+
+
+def test_outages_drop_the_requested_fraction(small_problem):
+    base = small_problem().schedule
+    out = base.with_outages(0.3, rng=np.random.default_rng(1))
+    n = base.n_measurements()
+    kept = out.n_measurements() / n
+    assert abs(kept - 0.7) < 4 * np.sqrt(0.21 / n)
+    assert not np.any(out.link_active & ~base.link_active)
+    k = int(out.gs_t[len(out.gs_t) // 2])
+    sl = slice(out.gs_offsets[k], out.gs_offsets[k + 1])
+    assert np.all(out.gs_t[sl] == k)
+
+
+def test_truth_kicks_have_the_process_noise_covariance(small_problem):
+    # 400 copies of one satellite: the deviation after 10 steps has covariance
+    # sum_k Phi(t_10, t_k) Q Phi(t_10, t_k)^T
+    pb = small_problem()
+    x0 = np.repeat(pb.nominal.states()[0, :1], 400, axis=0)
+    t = np.arange(11) * 20.0
+    q = 1e-4
+    tr = simulate_truth(x0[:, :3], x0[:, 3:], t, q_m2_s3=q, rng=np.random.default_rng(5))
+    dev = tr.states()[-1] - tr.states()[-1].mean(axis=0)
+    x, P = x0[:1], np.zeros((6, 6))
+    for _ in range(10):
+        x, Phi = propagate_step(x, 20.0)
+        P = Phi[0] @ P @ Phi[0].T + white_acceleration_q(20.0, q)
+    S = dev.T @ dev / (dev.shape[0] - 1)
+    for a in (0, 3):  # position and velocity variances along x, relative error ~ sqrt(2/400)
+        assert abs(S[a, a] / P[a, a] - 1) < 4 * np.sqrt(2 / 400)
+
+
+def test_sparse_joseph_update_equals_filterpy(small_problem):
+    pb = small_problem()
+    truth, meas, x0 = trial_truth_and_measurements(pb, 0)
+    a = JointEKF(pb.schedule, update_form="sparse")
+    b = JointEKF(pb.schedule, update_form="filterpy")
+    rng = np.random.default_rng(2)
+    A = rng.standard_normal((a.dim_x, a.dim_x))
+    P = A @ A.T + np.eye(a.dim_x)
+    for f in (a, b):
+        f.x = x0.ravel().copy()
+        f.P = P.copy()
+        f.update_epoch(3, meas)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-6)  # metres, states ~1e7 m
+    np.testing.assert_allclose(a.P, b.P, rtol=1e-8, atol=1e-8 * np.abs(P).max())
+
+
+def test_batched_local_update_equals_filterpy_per_satellite():
+    rng = np.random.default_rng(4)
+    n, m = 5, 3
+    x = rng.standard_normal((n, 6))
+    A = rng.standard_normal((n, 6, 6))
+    P = A @ np.swapaxes(A, -1, -2) + np.eye(6)
+    H = rng.standard_normal((n, m, 6))
+    y = rng.standard_normal((n, m))
+    R = np.broadcast_to(np.diag([0.5, 1.0, 2.0]), (n, m, m)).copy()
+    xb, Pb = joseph_update(x, P, H, y, R)
+    for i in range(n):
+        f = ExtendedKalmanFilter(6, m)
+        f.x, f.P = x[i].copy(), P[i].copy()
+        f.update(y[i], lambda _x, i=i: H[i], lambda _x: np.zeros(m), R=R[i])
+        np.testing.assert_allclose(xb[i], f.x, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(Pb[i], f.P, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("q", [0.0, 1e-6])
+def test_local_ekf_with_true_neighbours_has_the_per_satellite_pcrb(small_problem, q):
+    # the filter's covariance is the PCRB up to linearising at the estimate instead of the truth
+    pb = small_problem(q_m2_s3=q)
+    truth, meas, x0 = trial_truth_and_measurements(pb, 0)
+    rec = LocalEKF(pb.schedule, neighbours="truth", q_m2_s3=q).run(x0, pb.P0, meas,
+                                                                     truth=truth)
+    bound = compute_bounds(pb, ("per_satellite",))["per_satellite"]
+    np.testing.assert_allclose(rec.trace_pos, bound, rtol=2e-3)
+
+
+def test_joint_ekf_covariance_is_the_joint_pcrb(small_problem):
+    pb = small_problem(q_m2_s3=1e-6)
+    truth, meas, x0 = trial_truth_and_measurements(pb, 1)
+    rec = JointEKF(pb.schedule, q_m2_s3=1e-6).run(x0, pb.P0, meas, truth=truth)
+    bound = compute_bounds(pb, ("joint",))["joint"]
+    # with errors of 50-500 m (this short span), the Jacobians at the estimate differ from
+    # those at the truth enough to move the weakly observed directions by up to 4 % (measured,
+    # also when starting from the true state); at the last epoch (33 m RMSE) they agree
+    np.testing.assert_allclose(rec.trace_pos[-1], bound[-1], rtol=2e-3)
+    np.testing.assert_allclose(rec.trace_pos, bound, rtol=0.1)
+    assert rec.dof == 6 * pb.schedule.n_sats
+
+
+def test_naive_local_ekf_diverges_but_true_neighbours_converge(small_problem):
+    pb = small_problem()
+    truth, meas, x0 = trial_truth_and_measurements(pb, 0)
+    naive = LocalEKF(pb.schedule, neighbours="naive").run(x0, pb.P0, meas, truth=truth)
+    ref = LocalEKF(pb.schedule, neighbours="truth").run(x0, pb.P0, meas, truth=truth)
+    rmse_naive = np.sqrt(naive.pos_err2[-1].mean())
+    rmse_ref = np.sqrt(ref.pos_err2[-1].mean())
+    assert rmse_ref < 20.0
+    assert rmse_naive > 300.0  # kilometre-level errors remain from the 1 km prior
+    assert naive.nees[-1] / naive.dof > 100.0  # and the filter does not know it
+
+
+def test_batch_smoother_covariance_is_the_smoothing_bound(small_problem):
+    pb = small_problem()
+    truth, meas, x0 = trial_truth_and_measurements(pb, 2)
+    rec = batch_smoother_q0(pb.schedule, x0, pb.P0, meas, truth=truth)
+    bound = compute_bounds(pb, ("joint_smoothed",))["joint_smoothed"]
+    np.testing.assert_allclose(rec.trace_pos, bound, rtol=2e-3)
+    # one trial: the error is of the size of the bound, and its NEES of the size of the dof
+    assert np.sqrt(rec.pos_err2.mean()) < 3.0 * np.sqrt(bound.mean())
+    assert 0.3 < np.mean(rec.nees) / rec.dof < 3.0
+
+
+def test_smoothing_bound_equals_the_batch_information(small_problem):
+    # brute force: the stacked information of all epochs' states, inverted
+    from dyncrb.bounds.joint import joint_information_dense, measurement_blocks
+    from dyncrb.bounds.smoothing import joint_smoothing_bound
+
+    pb = small_problem()
+    nom, s = pb.nominal, pb.schedule
+    k_use = 6
+    r = nom.r_m[:k_use]
+    Phi = step_transition_matrices(nom.stm[:k_use])
+    t = nom.t_s[:k_use]
+    act = s.link_active[:k_use]
+    n = nom.n_sats
+    q = 1e-6
+    Q = white_acceleration_q(float(t[1] - t[0]), q)
+    G = np.linalg.cholesky(Q)
+    J0 = np.broadcast_to(np.linalg.inv(pb.P0), (n, 6, 6))
+    got = joint_smoothing_bound(t, r, Phi, s.links, act, 1 / s.sigma_m**2, G_sat=G, J0_diag=J0)
+    d = 6 * n
+    D, L = measurement_blocks(r, s.links, act, 1 / s.sigma_m**2)
+    J = np.zeros((k_use * d, k_use * d))
+    J[:d, :d] += joint_information_dense(np.array(J0), np.zeros((len(s.links), 6, 6)), s.links)
+    Qi = np.kron(np.eye(n), np.linalg.inv(Q))
+    for k in range(k_use):
+        Dm = np.zeros((n, 6, 6))
+        Dm[:, :3, :3] = D[k]
+        Lm = np.zeros((len(s.links), 6, 6))
+        Lm[:, :3, :3] = L[k]
+        J[k * d:(k + 1) * d, k * d:(k + 1) * d] += joint_information_dense(Dm, Lm, s.links)
+        if k < k_use - 1:
+            F = np.zeros((n, 6, n, 6))
+            F[np.arange(n), :, np.arange(n), :] = Phi[k]
+            A = np.hstack([-F.reshape(d, d), np.eye(d)])
+            J[k * d:(k + 2) * d, k * d:(k + 2) * d] += A.T @ Qi @ A
+    P = np.linalg.inv(J)
+    ref = np.array([[np.trace(P[k * d + 6 * i:k * d + 6 * i + 3, k * d + 6 * i:k * d + 6 * i + 3])
+                     for i in range(n)] for k in range(k_use)])
+    # the stacked information has condition number ~5e10 (Q^-1 on velocities vs the 1 km
+    # prior), so the brute-force inverse itself is good to ~eps * cond = 1e-5
+    np.testing.assert_allclose(got, ref, rtol=1e-5)
+    # and at the last epoch it is the filtering PCRB
+    f = joint_pcrb_dense(t, r, nom.v_m_s[:k_use], Phi, s.links, act, 1 / s.sigma_m**2, G_sat=G,
+                         J0_diag=np.array(J0))
+    np.testing.assert_allclose(got[-1], np.trace(f.cov[-1, :, :3, :3], axis1=-2, axis2=-1),
+                               rtol=1e-8)
+
+
+def test_per_satellite_pcrb_input_is_the_schedule(small_problem):
+    # the bound used by the harness is the per-satellite PCRB of the schedule's ranges
+    pb = small_problem()
+    s = pb.schedule
+    fim = per_satellite_fim(pb.nominal.r_m, s.links, s.link_active, 1 / s.sigma_m**2,
+                            gs_visible=s.gs_visible, r_gs_m=s.r_gs_m,
+                            gamma_gs_per_m2=1 / s.sigma_gs_m**2)
+    b = per_satellite_pcrb(s.t_s, step_transition_matrices(pb.nominal.stm), fim,
+                           J0=np.linalg.inv(pb.P0))
+    np.testing.assert_allclose(compute_bounds(pb, ("per_satellite",))["per_satellite"],
+                               np.trace(b.cov[..., :3, :3], axis1=-2, axis2=-1), rtol=1e-12)

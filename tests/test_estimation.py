@@ -60,7 +60,8 @@ def test_range_noise_has_the_scheduled_sigma(small_problem):
     assert abs(res.mean()) < 4 * s.sigma_m / np.sqrt(n)
     assert abs(res.std() / s.sigma_m - 1) < 4 / np.sqrt(2 * n)
     assert np.all(np.isnan(m.isl_m[~s.link_active]))
-    assert s.gs_t.size > 0 and np.all(np.diff(s.gs_t) >= 0)
+    assert s.gs_t.size > 0
+    assert np.all(np.diff(s.gs_t) >= 0)
 
 
 def test_outages_drop_the_requested_fraction(small_problem):
@@ -95,7 +96,7 @@ def test_truth_kicks_have_the_process_noise_covariance(small_problem):
 
 def test_sparse_joseph_update_equals_filterpy(small_problem):
     pb = small_problem()
-    truth, meas, x0 = trial_truth_and_measurements(pb, 0)
+    _truth, meas, x0 = trial_truth_and_measurements(pb, 0)
     a = JointEKF(pb.schedule, update_form="sparse")
     b = JointEKF(pb.schedule, update_form="filterpy")
     rng = np.random.default_rng(2)

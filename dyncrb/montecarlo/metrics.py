@@ -15,8 +15,9 @@ Definitions (``N`` trials, ``n`` satellites, epoch ``t``):
 
 A result **fails** when the RMSE is below its bound by more than the Monte Carlo uncertainty:
 at some epoch after convergence by more than ``z`` standard errors, with ``z`` the Bonferroni
-quantile for a family-wise level of 1 % over the epochs tested, or on the average over the
-window by more than the 99 % quantile.
+quantile (Student t, ``N - 1`` degrees of freedom, as the standard errors are estimated) for a
+family-wise level of 1 % over the epochs tested, or on the average over the window by more than
+the 99 % quantile.
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ from scipy import stats
 from dyncrb._typing import FloatArray
 
 FAMILY_ALPHA = 0.01
+# below this the sample standard error is itself too uncertain: with errors dominated by a few
+# weakly observed modes, two or three trials can agree by chance to a fraction of a percent
+MIN_TRIALS_FOR_TEST = 10
 
 
 def chi2_interval(dof_total: float, level: float) -> tuple[float, float]:
@@ -145,8 +149,14 @@ def _failure(mse: FloatArray, se: FloatArray, b2: FloatArray, s_win: FloatArray,
              b_win: float, N: int) -> dict[str, Any]:
     """Is the RMSE below the bound by more than the Monte Carlo uncertainty?"""
     m = mse.size
-    z_epoch = float(stats.norm.ppf(1.0 - FAMILY_ALPHA / m))
-    z_win = float(stats.norm.ppf(1.0 - FAMILY_ALPHA))
+    if N < MIN_TRIALS_FOR_TEST:
+        return {"flag": False, "explanation": f"{N} trials: too few to estimate the Monte Carlo "
+                f"uncertainty (the test needs >= {MIN_TRIALS_FOR_TEST})"}
+    # Student t quantiles: the standard errors are estimated from the N trials themselves
+    # (with few trials, and errors dominated by a few weak modes, the normal quantile would
+    # flag noise)
+    z_epoch = float(stats.t.ppf(1.0 - FAMILY_ALPHA / m, N - 1))
+    z_win = float(stats.t.ppf(1.0 - FAMILY_ALPHA, N - 1))
     with np.errstate(divide="ignore", invalid="ignore"):
         z = (mse - b2) / se
     se_win = float(s_win.std(ddof=1) / np.sqrt(N)) if N > 1 else np.inf
@@ -166,4 +176,4 @@ def _failure(mse: FloatArray, se: FloatArray, b2: FloatArray, s_win: FloatArray,
     }
 
 
-__all__ = ["FAMILY_ALPHA", "chi2_interval", "summarise"]
+__all__ = ["FAMILY_ALPHA", "MIN_TRIALS_FOR_TEST", "chi2_interval", "summarise"]

@@ -1,0 +1,155 @@
+"""Monte Carlo harness: reproducibility, resume, local vs Dask, statistics and the CLI."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from dyncrb.cli import main
+from dyncrb.montecarlo import MonteCarloConfig, chi2_interval, run_montecarlo, summarise
+from dyncrb.montecarlo.harness import trial_path
+
+SMALL = (("n_planes = 72", "n_planes = 6"), ("sats_per_plane = 22", "sats_per_plane = 6"),
+         ("altitude_km = 550.0", "altitude_km = 2000.0"),
+         ("max_range_km = 5016.0", "max_range_km = 11000.0"),
+         ("duration_s = 5730.0", "duration_s = 300.0"), ("step_s = 10.0", "step_s = 20.0"))
+
+
+@pytest.fixture
+def small_config(load_variant):
+    def make(**kw):
+        kw.setdefault("t_converged_s", 100.0)
+        return MonteCarloConfig(scenario=load_variant(*SMALL), **kw)
+    return make
+
+
+def _stats(summary):
+    return {k: v for k, v in summary.items() if k not in ("fingerprint",)}
+
+
+def test_resume_recomputes_only_missing_trials_and_gives_the_same_summary(small_config, tmp_path):
+    cfg = small_config(estimator="ekf-local", neighbours="truth", trials=3, seed=11)
+    a = run_montecarlo(cfg, tmp_path / "a", workers=1, progress=False, figures=False)
+    first = trial_path(tmp_path / "a", 1).read_bytes()
+    trial_path(tmp_path / "a", 1).unlink()
+    (tmp_path / "a" / "summary.json").unlink()
+    b = run_montecarlo(cfg, tmp_path / "a", workers=1, progress=False, figures=False)
+    assert json.loads((tmp_path / "a" / "run.json").read_text())["trials_resumed"] == 2
+    assert _stats(a) == _stats(b)
+    with np.load(trial_path(tmp_path / "a", 1)) as f, np.load(
+            __import__("io").BytesIO(first)) as g:
+        np.testing.assert_array_equal(f["pos_err2"], g["pos_err2"])
+
+
+def test_other_settings_are_refused_in_the_same_folder(small_config, tmp_path):
+    run_montecarlo(small_config(trials=1), tmp_path, workers=1, progress=False, figures=False)
+    with pytest.raises(ValueError, match="other settings"):
+        run_montecarlo(small_config(trials=1, seed=5), tmp_path, workers=1, progress=False,
+                       figures=False)
+
+
+def test_dask_cluster_gives_the_same_numbers_as_local_processes(small_config, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cfg = small_config(estimator="ekf-joint", trials=4, seed=3, q_m2_s3=1e-6)
+    loc = run_montecarlo(cfg, tmp_path / "local", workers=2, progress=False, figures=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        das = run_montecarlo(cfg, tmp_path / "dask", scheduler=cluster.scheduler_address,
+                             progress=False, figures=False)
+    assert _stats(loc) == _stats(das)
+    for k in range(4):
+        with np.load(trial_path(tmp_path / "local", k)) as f, \
+                np.load(trial_path(tmp_path / "dask", k)) as g:
+            for name in ("pos_err2", "nees", "nees_pos", "trace_pos"):
+                np.testing.assert_array_equal(f[name], g[name])
+
+
+def test_killed_run_restarted_finishes_with_the_same_summary(write_scenario, tmp_path):
+    scen = write_scenario(*SMALL)
+    args = ["montecarlo", "--estimator", "ekf-local", "--neighbours", "consistent",
+            "--trials", "12",
+            "--scenario", str(scen), "--seed", "2", "--workers", "1", "--t-converged-s", "100",
+            "--no-figures", "--quiet"]
+    ref = tmp_path / "ref"
+    assert main([*args, "--out", str(ref)]) == 0
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "dyncrb.cli", *args, "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((out / "trials").glob("*.npz"))) < 3:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    n_done = len(list((out / "trials").glob("*.npz")))
+    assert 3 <= n_done < 12, "the run was not killed mid-way"
+    assert not (out / "summary.json").exists()
+    assert main([*args, "--out", str(out)]) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["trials_resumed"] == n_done
+    assert _stats(json.loads((ref / "summary.json").read_text())) == \
+        _stats(json.loads((out / "summary.json").read_text()))
+    assert not list((out / "trials").glob("*.tmp"))
+
+
+def _synthetic(rng, N, scale):
+    t = np.arange(50.0)
+    bound = np.full((50, 4), 4.0)  # tr P_pos = 4 m^2 per satellite
+    err2 = scale * bound[None] * rng.chisquare(3, size=(N, 50, 4)) / 3
+    nees = rng.chisquare(6 * 4, size=(N, 50))
+    return t, err2, nees, nees / 2, bound
+
+
+def test_failure_flag_detects_an_rmse_below_its_bound():
+    rng = np.random.default_rng(0)
+    for scale, expect in ((1.0, False), (0.8, True)):
+        t, e2, nees, neesp, b = _synthetic(rng, 200, scale)
+        s = summarise(t, e2, nees, neesp, 24, 12, {"joint": b}, "joint", t_converged_s=10.0,
+                      t_nees_s=10.0)
+        assert s["failure"]["flag"] is expect
+        assert abs(s["efficiency"]["joint"]["window_ratio"] - np.sqrt(scale)) < 0.02
+    lo, hi = s["anees"]["interval_95"]
+    assert lo < s["anees"]["window_mean"] < hi
+
+
+def test_chi2_interval_matches_the_normal_approximation():
+    lo, hi = chi2_interval(200 * 720, 0.95)
+    half = 1.96 * np.sqrt(2 / (200 * 720))
+    assert abs(lo - (1 - half)) < 1e-3
+    assert abs(hi - (1 + half)) < 1e-3
+
+
+def test_cli_montecarlo_writes_summary_and_figure(write_scenario, tmp_path, capsys):
+    scen = write_scenario(*SMALL)
+    rc = main(["montecarlo", "--estimator", "fg-batch", "--trials", "2", "--out",
+               str(tmp_path), "--scenario", str(scen), "--workers", "1", "--quiet",
+               "--t-converged-s", "100"])
+    assert rc == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["matching_bound"] == "joint_smoothed"
+    assert "too few" in s["failure"]["explanation"]
+    assert (tmp_path / "rmse_vs_bound.png").stat().st_size > 10_000
+    assert "RMSE / bound" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("argv", "fragment"), [
+    (["--trials", "0"], "trials = 0"),
+    (["--q", "-1"], "q_m2_s3 = -1"),
+    (["--outages", "1.5"], "outage_probability = 1.5"),
+    (["--t-converged-s", "1e6"], "t_converged_s = 1e+06"),
+    (["--scenario", "no_such_scenario"], "built-in scenarios"),
+])
+def test_cli_montecarlo_bad_input_is_one_line(tmp_path, capsys, argv, fragment):
+    args = ["montecarlo", "--estimator", "ekf-local", "--out", str(tmp_path), *argv]
+    if "--trials" not in argv:
+        args += ["--trials", "2"]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("dyncrb: error:")
+    assert fragment in err
+    assert "\n" not in err

@@ -90,7 +90,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
     st = sub.add_parser(
-        "study", help="study scripts (static-vs-dynamic)",
+        "study", help="study scripts (static-vs-dynamic, estimators)",
         description="Studies comparing bounds; each writes DIR/summary.json and figures.",
     )
     st_sub = st.add_subparsers(dest="study", metavar="STUDY", required=True)
@@ -117,6 +117,26 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="120 s steps, 4-plane sub-constellation at 240 s, gauge on the sub")
     sd.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sd.add_argument("--quiet", action="store_true", help="no progress output")
+
+    se = st_sub.add_parser(
+        "estimators",
+        help="EKFs and gtsam smoothers against their bounds (Walker 12x10 and Starlink)",
+        description="Monte Carlo comparison of the estimators with the bounds: centralised "
+        "EKF and gtsam batch smoother on the Walker 12 x 10 shell (q = 0 and 1e-6 m^2/s^3), "
+        "the decentralised EKFs (naive, consistent, true neighbours) on the Walker shell and on "
+        "Starlink, and the gtsam smoother on the full constellation over a window. Each case "
+        "goes into its own resumable folder DIR/<case>; DIR/summary.json has the table.",
+    )
+    se.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    se.add_argument("--quick", action="store_true",
+                    help="10 minutes of the Walker shell, 8 trials per case (a smoke test)")
+    se.add_argument("--trials", type=int, default=200,
+                    help="trials of the main cases (default 200)")
+    se.add_argument("--workers", type=int, default=None, metavar="K",
+                    help="local worker processes (default: the CPU count)")
+    se.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="Dask distributed scheduler address")
+    se.add_argument("--quiet", action="store_true", help="no progress output")
 
     mc = sub.add_parser(
         "montecarlo", help="Monte Carlo trials of an estimator, held against its bound",
@@ -190,6 +210,15 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
+    if args.study == "estimators":
+        from dyncrb.estimator_study import format_study, run_estimator_study
+
+        res = run_estimator_study(args.out, quick=args.quick, trials=args.trials,
+                                  workers=args.workers, scheduler=args.scheduler,
+                                  progress=not args.quiet)
+        print(format_study(res))
+        print(f"wrote {args.out / 'summary.json'} ({res['runtime_s']:.1f} s)")
+        return 0
     from dyncrb.comparison import run_static_vs_dynamic, static_vs_dynamic_summary
     from dyncrb.scenario import load_scenario
 

@@ -233,3 +233,26 @@ def test_per_satellite_pcrb_input_is_the_schedule(small_problem):
                            J0=np.linalg.inv(pb.P0))
     np.testing.assert_allclose(compute_bounds(pb, ("per_satellite",))["per_satellite"],
                                np.trace(b.cov[..., :3, :3], axis1=-2, axis2=-1), rtol=1e-12)
+
+
+def test_incremental_smoother_newest_state_has_the_joint_filtering_bound(small_problem):
+    from dyncrb.estimation.factor_graph import incremental_smoother
+
+    pb = small_problem(q_m2_s3=1e-6)
+    truth, meas, x0 = trial_truth_and_measurements(pb, 0)
+    rec = incremental_smoother(pb.schedule, x0, pb.P0, meas, q_m2_s3=1e-6, truth=truth,
+                               lag_epochs=4)
+    bound = compute_bounds(pb, ("joint",))["joint"]
+    # marginalised factors keep their old linearisation points; at 30 m errors the covariance
+    # of the newest states agrees with the bound to the same level as the joint EKF's
+    np.testing.assert_allclose(rec.trace_pos[-1], bound[-1], rtol=5e-3)
+    assert 0.3 < np.mean(rec.nees[-5:]) / rec.dof < 3.0
+
+
+def test_incremental_smoother_refuses_deterministic_dynamics(small_problem):
+    from dyncrb.estimation.factor_graph import incremental_smoother
+
+    pb = small_problem()
+    _, meas, x0 = trial_truth_and_measurements(pb, 0)
+    with pytest.raises(ValueError, match="q > 0"):
+        incremental_smoother(pb.schedule, x0, pb.P0, meas, q_m2_s3=0.0)

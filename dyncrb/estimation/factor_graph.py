@@ -1,4 +1,5 @@
-"""Factor-graph smoothers with gtsam: batch Gauss-Newton over the span (``fg-batch``).
+"""Factor-graph smoothers with gtsam: batch Gauss-Newton over the span (``fg-batch``) and an
+incremental fixed-lag smoother (``fg-incremental``, iSAM2; see :func:`incremental_smoother`).
 
 Design
 ------
@@ -294,6 +295,106 @@ def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
                         nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
 
 
+def _range_error(z: float, station: np.ndarray | None = None) -> Any:
+    """CustomFactor error ``h - z`` of a range between two Vector6 keys (or key and station)."""
+    def err(f: Any, v: Any, H: Any) -> FloatArray:
+        keys = f.keys()
+        a = v.atVector(keys[0])
+        b = station if station is not None else v.atVector(keys[1])[:3]
+        d = a[:3] - b
+        h = float(np.linalg.norm(d))
+        if H is not None:
+            u = np.zeros((1, 6))
+            u[0, :3] = d / h
+            H[0] = u
+            if station is None:
+                H[1] = -u
+        return np.array([h - z])
+    return err
+
+
+def incremental_smoother(schedule: Schedule, x0: FloatArray, P0: FloatArray,
+                         meas: Measurements, *, q_m2_s3: float,
+                         truth: FloatArray | None = None, lag_epochs: int = 6,
+                         rtol: float = 1e-11, relinearize_threshold: float = 0.01
+                         ) -> FilterRecord:
+    """Incremental fixed-lag smoother (gtsam ``IncrementalFixedLagSmoother``, iSAM2).
+
+    Each epoch adds, for every satellite, its state key ``k n + i`` initialised by propagating
+    the previous estimate; a dynamics factor linearised there (the flow over one 10 s step is
+    linear to micrometres for kilometre deviations, so it enters as a ``LinearContainerFactor``
+    evaluated in C++); and the epoch's ranges as Python ``CustomFactor``s (few per epoch, so
+    their callback cost stays small).  States older than ``lag_epochs`` are marginalised.  The
+    estimate reported at epoch k is the newest state, a filtering estimate, with each
+    satellite's marginal covariance from iSAM2 (its NEES is the sum of the satellites' 6-dof
+    NEES).  Needs ``q > 0``: with deterministic dynamics the dynamics factors have no noise.
+    """
+    from dyncrb.estimation.ekf import _nees_blocks, propagate_step
+
+    if q_m2_s3 <= 0.0:
+        raise ParameterError("fg-incremental needs process noise (q > 0); use fg-batch for "
+                             "q = 0")
+    s = schedule
+    n, n_t = s.n_sats, s.n_times
+    dt = float(s.t_s[1] - s.t_s[0]) if n_t > 1 else 1.0
+    params = gtsam.ISAM2Params()
+    params.setRelinearizeThreshold(relinearize_threshold)
+    params.setFactorization("QR")  # the whitened system spans ~10 orders of magnitude
+    smoother = gtsam.IncrementalFixedLagSmoother(lag_epochs * dt + 0.5 * dt, params)
+    W = np.linalg.inv(np.linalg.cholesky(white_acceleration_q(dt, q_m2_s3)))
+    prior_noise = gtsam.noiseModel.Gaussian.Covariance(np.asarray(P0, dtype=float))
+    n_isl = gtsam.noiseModel.Isotropic.Sigma(1, s.sigma_m)
+    n_gs = gtsam.noiseModel.Isotropic.Sigma(1, s.sigma_gs_m)
+    u6 = _unit(6)
+    X = np.empty((n_t, n, 6))
+    Pb = np.empty((n_t, n, 6, 6))
+    x = np.asarray(x0, dtype=float).copy()
+    for k in range(n_t):
+        graph = gtsam.NonlinearFactorGraph()
+        values = gtsam.Values()
+        stamps = {}
+        if k == 0:
+            pred = x
+            for i in range(n):
+                graph.add(gtsam.PriorFactorVector(i, pred[i], prior_noise))
+        else:
+            pred, Phi = propagate_step(x, dt, rtol=rtol)
+            for i in range(n):
+                a, b = (k - 1) * n + i, k * n + i
+                lin = gtsam.Values()
+                lin.insert(a, x[i])
+                lin.insert(b, pred[i])
+                jf = gtsam.JacobianFactor(a, -W @ Phi[i], b, W, np.zeros(6), u6)
+                graph.add(gtsam.LinearContainerFactor(jf, lin))
+        for i in range(n):
+            values.insert(k * n + i, pred[i])
+            stamps[k * n + i] = float(s.t_s[k])
+        a_idx, gs_sat, gs_pos = s.epoch(k)
+        for li in a_idx:
+            i, j = s.links[li]
+            graph.add(gtsam.CustomFactor(n_isl, [int(k * n + j), int(k * n + i)],
+                                         _range_error(float(meas.isl_m[k, li]))))
+        z_gs = meas.gs_m[s.gs_offsets[k]:s.gs_offsets[k + 1]]
+        for sat, pos, z in zip(gs_sat, gs_pos, z_gs, strict=True):
+            graph.add(gtsam.CustomFactor(n_gs, [int(k * n + sat)], _range_error(float(z), pos)))
+        smoother.update(graph, values, stamps)
+        est = smoother.calculateEstimate()
+        x = np.array([est.atVector(k * n + i) for i in range(n)])
+        X[k] = x
+        Pb[k] = np.array([smoother.marginalCovariance(k * n + i) for i in range(n)])
+    pos_err2 = np.full((n_t, n), np.nan)
+    nees = np.full(n_t, np.nan)
+    nees_pos = np.full(n_t, np.nan)
+    if truth is not None:
+        E = X - truth
+        pos_err2 = np.sum(E[..., :3] ** 2, axis=-1)
+        full, pos = _nees_blocks(E, Pb)
+        nees, nees_pos = full.sum(axis=1), pos.sum(axis=1)
+    return FilterRecord(t_s=s.t_s, x=X, pos_err2=pos_err2,
+                        trace_pos=np.trace(Pb[..., :3, :3], axis1=-2, axis2=-1), nees=nees,
+                        nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
+
+
 def run_smoother(kind: str, schedule: Schedule, x0: FloatArray, P0: FloatArray,
                  meas: Measurements, *, q_m2_s3: float, truth: FloatArray | None = None,
                  window_epochs: int = 0, rtol: float = 1e-11) -> FilterRecord:
@@ -301,8 +402,8 @@ def run_smoother(kind: str, schedule: Schedule, x0: FloatArray, P0: FloatArray,
     if kind not in SMOOTHERS:
         raise ParameterError(f"smoother = {kind!r} is not one of {', '.join(SMOOTHERS)}")
     if kind == "fg-incremental":
-        raise ParameterError("fg-incremental is not implemented yet; use fg-batch, "
-                             "ekf-joint or ekf-local")
+        return incremental_smoother(schedule, x0, P0, meas, q_m2_s3=q_m2_s3, truth=truth,
+                                    lag_epochs=window_epochs or 6, rtol=rtol)
     if window_epochs:
         raise ParameterError("fg-batch smooths the whole span; shorten it with --duration-s "
                              "instead of --window-epochs")
@@ -312,4 +413,5 @@ def run_smoother(kind: str, schedule: Schedule, x0: FloatArray, P0: FloatArray,
                                     rtol=rtol)
 
 
-__all__ = ["SMOOTHERS", "batch_smoother_q0", "batch_smoother_spacetime", "run_smoother"]
+__all__ = ["SMOOTHERS", "batch_smoother_q0", "batch_smoother_spacetime", "incremental_smoother",
+           "run_smoother"]

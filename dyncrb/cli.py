@@ -213,6 +213,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.study == "estimators":
         from dyncrb.estimator_study import format_study, run_estimator_study
 
+        _sigterm_as_interrupt()
         res = run_estimator_study(args.out, quick=args.quick, trials=args.trials,
                                   workers=args.workers, scheduler=args.scheduler,
                                   progress=not args.quiet)
@@ -262,10 +263,21 @@ def _write_json(path: Path, obj: object) -> None:
     tmp.replace(path)
 
 
+def _sigterm_as_interrupt() -> None:
+    """Let SIGTERM unwind like Ctrl-C, so that worker pools are shut down."""
+    import signal
+
+    def handler(_sig: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+
+
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from dyncrb.montecarlo import MonteCarloConfig, run_montecarlo
     from dyncrb.scenario import load_scenario
 
+    _sigterm_as_interrupt()
     sc = load_scenario(args.scenario)
     if args.duration_s is not None:
         sc = sc.with_time(duration_s=args.duration_s)

@@ -153,3 +153,22 @@ def test_cli_montecarlo_bad_input_is_one_line(tmp_path, capsys, argv, fragment):
     assert err.startswith("dyncrb: error:")
     assert fragment in err
     assert "\n" not in err
+
+
+def test_pool_workers_exit_when_the_run_is_killed(write_scenario, tmp_path):
+    psutil = pytest.importorskip("psutil")
+    scen = write_scenario(*SMALL)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "dyncrb.cli", "montecarlo", "--estimator",
+                             "ekf-local", "--trials", "40", "--scenario", str(scen), "--workers",
+                             "2", "--t-converged-s", "100", "--no-figures", "--quiet", "--out",
+                             str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list((out / "trials").glob("*.npz")):
+        time.sleep(0.05)
+    children = psutil.Process(proc.pid).children(recursive=True)
+    assert children, "no worker processes seen"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    gone, alive = psutil.wait_procs(children, timeout=10)
+    assert not alive, f"{len(alive)} orphaned workers still running"

@@ -127,7 +127,8 @@ def _iter_results(config: MonteCarloConfig, todo: list[int], workers: int,
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_watch_parent,
+                             initargs=(os.getpid(),)) as pool:
         futs = [pool.submit(run_trial, config, k) for k in todo]
         try:
             for f in as_completed(futs):
@@ -135,6 +136,19 @@ def _iter_results(config: MonteCarloConfig, todo: list[int], workers: int,
         finally:
             for f in futs:
                 f.cancel()
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """Pool-worker initialiser: exit when the parent process is gone (killed), instead of
+    computing orphaned trials that nobody will save."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def run_montecarlo(

@@ -21,6 +21,14 @@ from dyncrb.bounds import (
     rcrb_from_trace,
 )
 from dyncrb.constellation import Constellation, GroundStations, WalkerShell, load_ground_stations
+from dyncrb.measurement.simulate import (
+    Schedule,
+    make_schedule,
+    simulate_measurements,
+    simulate_truth,
+    trial_generators,
+)
+from dyncrb.montecarlo import MonteCarloConfig, run_montecarlo
 from dyncrb.propagation import (
     Trajectory,
     initial_states,
@@ -40,9 +48,11 @@ __all__ = [
     "GroundStations",
     "InstantaneousBound",
     "LinkConstraints",
+    "MonteCarloConfig",
     "PaperResult",
     "ParameterError",
     "Scenario",
+    "Schedule",
     "Trajectory",
     "WalkerShell",
     "__version__",
@@ -54,6 +64,7 @@ __all__ = [
     "link_mask",
     "load_ground_stations",
     "load_scenario",
+    "make_schedule",
     "paper_summary",
     "per_satellite_fim",
     "plus_grid_links",
@@ -62,7 +73,11 @@ __all__ = [
     "propagate_secular",
     "range_jacobian",
     "rcrb_from_trace",
+    "run_montecarlo",
     "run_paper",
     "rv_to_elements",
     "scenario_geometry",
+    "simulate_measurements",
+    "simulate_truth",
+    "trial_generators",
 ]

@@ -25,5 +25,10 @@ def test_core_modules_import_no_heavy_frameworks(module):
 
 
 def test_top_level_import_is_light():
-    # astropy loads only when an epoch is parsed, matplotlib only when a figure is drawn
-    assert _imported_after("import dyncrb, dyncrb.plotting") == []
+    # astropy loads only when an epoch is parsed, matplotlib only when a figure is drawn,
+    # filterpy and gtsam only when an estimator runs
+    assert _imported_after("import dyncrb, dyncrb.plotting, dyncrb.montecarlo") == []
+
+
+def test_estimators_are_the_only_filterpy_and_gtsam_users():
+    assert set(_imported_after("import dyncrb.estimation.factor_graph")) >= {"filterpy", "gtsam"}

@@ -170,5 +170,5 @@ def test_pool_workers_exit_when_the_run_is_killed(write_scenario, tmp_path):
     assert children, "no worker processes seen"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    gone, alive = psutil.wait_procs(children, timeout=10)
+    _gone, alive = psutil.wait_procs(children, timeout=10)
     assert not alive, f"{len(alive)} orphaned workers still running"

@@ -63,6 +63,21 @@ def write_scenario(tmp_path: Path, scenario_text: Callable[..., str]) -> Callabl
     return write
 
 
+# a fast test constellation for the estimators: Walker 36/6/1 at 2000 km (links up to 11000 km
+# keep the +grid connected), 20 s steps
+SMALL_SHELL = (("n_planes = 72", "n_planes = 6"), ("sats_per_plane = 22", "sats_per_plane = 6"),
+               ("altitude_km = 550.0", "altitude_km = 2000.0"),
+               ("max_range_km = 5016.0", "max_range_km = 11000.0"),
+               ("step_s = 10.0", "step_s = 20.0"))
+
+
+@pytest.fixture(scope="session")
+def small_shell() -> Callable[[float], tuple[tuple[str, str], ...]]:
+    """``small_shell(duration_s)``: scenario edits for the small test shell over that span."""
+    return lambda duration_s: (*SMALL_SHELL,
+                               ("duration_s = 5730.0", f"duration_s = {duration_s!r}"))
+
+
 @pytest.fixture
 def load_variant(write_scenario: Callable[..., Path]) -> Callable[..., Scenario]:
     """``load_variant(*(old, new), stations=...)``: the written scenario variant, loaded."""

@@ -21,17 +21,11 @@ from dyncrb.measurement.simulate import (
 from dyncrb.montecarlo.bounds import compute_bounds
 from dyncrb.montecarlo.problem import MonteCarloConfig, build_problem, trial_truth_and_measurements
 
-# a fast test constellation: Walker 36/6/1 at 2000 km (links up to 11000 km), 20 s steps
-SMALL = (("n_planes = 72", "n_planes = 6"), ("sats_per_plane = 22", "sats_per_plane = 6"),
-         ("altitude_km = 550.0", "altitude_km = 2000.0"),
-         ("max_range_km = 5016.0", "max_range_km = 11000.0"),
-         ("duration_s = 5730.0", "duration_s = 600.0"), ("step_s = 10.0", "step_s = 20.0"))
-
 
 @pytest.fixture
-def small_problem(load_variant):
+def small_problem(load_variant, small_shell):
     def make(**kw):
-        cfg = MonteCarloConfig(scenario=load_variant(*SMALL), t_converged_s=0.0, **kw)
+        cfg = MonteCarloConfig(scenario=load_variant(*small_shell(600.0)), t_converged_s=0.0, **kw)
         return build_problem(cfg)
     return make
 

@@ -15,17 +15,12 @@ from dyncrb.cli import main
 from dyncrb.montecarlo import MonteCarloConfig, chi2_interval, run_montecarlo, summarise
 from dyncrb.montecarlo.harness import trial_path
 
-SMALL = (("n_planes = 72", "n_planes = 6"), ("sats_per_plane = 22", "sats_per_plane = 6"),
-         ("altitude_km = 550.0", "altitude_km = 2000.0"),
-         ("max_range_km = 5016.0", "max_range_km = 11000.0"),
-         ("duration_s = 5730.0", "duration_s = 300.0"), ("step_s = 10.0", "step_s = 20.0"))
-
 
 @pytest.fixture
-def small_config(load_variant):
+def small_config(load_variant, small_shell):
     def make(**kw):
         kw.setdefault("t_converged_s", 100.0)
-        return MonteCarloConfig(scenario=load_variant(*SMALL), **kw)
+        return MonteCarloConfig(scenario=load_variant(*small_shell(300.0)), **kw)
     return make
 
 
@@ -70,8 +65,8 @@ def test_dask_cluster_gives_the_same_numbers_as_local_processes(small_config, tm
                 np.testing.assert_array_equal(f[name], g[name])
 
 
-def test_killed_run_restarted_finishes_with_the_same_summary(write_scenario, tmp_path):
-    scen = write_scenario(*SMALL)
+def test_killed_run_restarted_finishes_with_the_same_summary(write_scenario, tmp_path, small_shell):
+    scen = write_scenario(*small_shell(300.0))
     args = ["montecarlo", "--estimator", "ekf-local", "--neighbours", "consistent",
             "--trials", "12",
             "--scenario", str(scen), "--seed", "2", "--workers", "1", "--t-converged-s", "100",
@@ -124,8 +119,8 @@ def test_chi2_interval_matches_the_normal_approximation():
     assert abs(hi - (1 + half)) < 1e-3
 
 
-def test_cli_montecarlo_writes_summary_and_figure(write_scenario, tmp_path, capsys):
-    scen = write_scenario(*SMALL)
+def test_cli_montecarlo_writes_summary_and_figure(write_scenario, tmp_path, capsys, small_shell):
+    scen = write_scenario(*small_shell(300.0))
     rc = main(["montecarlo", "--estimator", "fg-batch", "--trials", "2", "--out",
                str(tmp_path), "--scenario", str(scen), "--workers", "1", "--quiet",
                "--t-converged-s", "100"])
@@ -155,9 +150,9 @@ def test_cli_montecarlo_bad_input_is_one_line(tmp_path, capsys, argv, fragment):
     assert "\n" not in err
 
 
-def test_pool_workers_exit_when_the_run_is_killed(write_scenario, tmp_path):
+def test_pool_workers_exit_when_the_run_is_killed(write_scenario, tmp_path, small_shell):
     psutil = pytest.importorskip("psutil")
-    scen = write_scenario(*SMALL)
+    scen = write_scenario(*small_shell(300.0))
     out = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-m", "dyncrb.cli", "montecarlo", "--estimator",
                              "ekf-local", "--trials", "40", "--scenario", str(scen), "--workers",

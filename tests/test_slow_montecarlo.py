@@ -18,10 +18,6 @@ import pytest
 
 from dyncrb.montecarlo import MonteCarloConfig, chi2_interval, run_montecarlo
 
-SMALL = (("n_planes = 72", "n_planes = 6"), ("sats_per_plane = 22", "sats_per_plane = 6"),
-         ("altitude_km = 550.0", "altitude_km = 2000.0"),
-         ("max_range_km = 5016.0", "max_range_km = 11000.0"),
-         ("duration_s = 5730.0", "duration_s = 600.0"), ("step_s = 10.0", "step_s = 20.0"))
 TRIALS = 60
 
 
@@ -34,8 +30,9 @@ TRIALS = 60
     ("ekf-local", "truth", 1e-6),
 ])
 def test_estimator_is_efficient_and_consistent(load_variant, tmp_path, estimator, neighbours,
-                                               q):
-    cfg = MonteCarloConfig(scenario=load_variant(*SMALL), estimator=estimator, trials=TRIALS,
+                                               q, small_shell):
+    cfg = MonteCarloConfig(scenario=load_variant(*small_shell(600.0)), estimator=estimator,
+                           trials=TRIALS,
                            seed=99, q_m2_s3=q, prior_sigma_m=100.0, prior_sigma_m_s=0.1,
                            neighbours=neighbours, t_converged_s=200.0)
     s = run_montecarlo(cfg, tmp_path, workers=2, progress=False, figures=False)

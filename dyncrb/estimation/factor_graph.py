@@ -50,6 +50,15 @@ from dyncrb.propagation.j2 import propagate_numerical
 SMOOTHERS = ("fg-batch", "fg-incremental")
 
 
+def _error_arrays(X: FloatArray, truth: FloatArray | None
+                  ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None]:
+    """Squared position errors (NaN without truth), empty NEES series, and the errors."""
+    n_t, n = X.shape[:2]
+    E = None if truth is None else X - truth
+    pos_err2 = np.full((n_t, n), np.nan) if E is None else np.sum(E[..., :3] ** 2, axis=-1)
+    return pos_err2, np.full(n_t, np.nan), np.full(n_t, np.nan), E
+
+
 def _unit(m: int) -> Any:
     return gtsam.noiseModel.Unit.Create(m)
 
@@ -158,12 +167,8 @@ def batch_smoother_q0(schedule: Schedule, x0: FloatArray, P0: FloatArray,
     P4 = P_init.reshape(n, 6, n, 6)
     Pd = P4[idx, :, idx, :]
     blocks = Phi @ Pd[None] @ np.swapaxes(Phi, -1, -2)  # (n_t, n, 6, 6)
-    pos_err2 = np.full((n_t, n), np.nan)
-    nees = np.full(n_t, np.nan)
-    nees_pos = np.full(n_t, np.nan)
-    if truth is not None:
-        E = X - truth
-        pos_err2 = np.sum(E[..., :3] ** 2, axis=-1)
+    pos_err2, nees, nees_pos, E = _error_arrays(X, truth)
+    if E is not None:
         for k in range(n_t):
             y = np.linalg.solve(Phi[k], E[k][..., None])[..., 0].ravel()  # Phi^-1 e
             nees[k] = float(y @ Lam @ y)
@@ -261,13 +266,8 @@ def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
     init = propagate_numerical(x0[:, :3], x0[:, 3:], schedule.t_s, rtol=rtol).states()
     X, _, _ = _gauss_newton(pb.linearise, init, max_iter=max_iter, tol_m=tol_m)
     n_t = X.shape[0]
-    pos_err2 = np.full((n_t, n), np.nan)
-    nees = np.full(n_t, np.nan)
-    nees_pos = np.full(n_t, np.nan)
+    pos_err2, nees, nees_pos, E = _error_arrays(X, truth)
     trace_pos = np.full((n_t, n), np.nan)
-    E = None if truth is None else X - truth
-    if E is not None:
-        pos_err2 = np.sum(E[..., :3] ** 2, axis=-1)
     _, Phi = pb.step(X)
     G = np.linalg.cholesky(white_acceleration_q(pb.dt, q_m2_s3))
     idx = np.arange(n)
@@ -382,12 +382,8 @@ def incremental_smoother(schedule: Schedule, x0: FloatArray, P0: FloatArray,
         x = np.array([est.atVector(k * n + i) for i in range(n)])
         X[k] = x
         Pb[k] = np.array([smoother.marginalCovariance(k * n + i) for i in range(n)])
-    pos_err2 = np.full((n_t, n), np.nan)
-    nees = np.full(n_t, np.nan)
-    nees_pos = np.full(n_t, np.nan)
-    if truth is not None:
-        E = X - truth
-        pos_err2 = np.sum(E[..., :3] ** 2, axis=-1)
+    pos_err2, nees, nees_pos, E = _error_arrays(X, truth)
+    if E is not None:
         full, pos = _nees_blocks(E, Pb)
         nees, nees_pos = full.sum(axis=1), pos.sum(axis=1)
     return FilterRecord(t_s=s.t_s, x=X, pos_err2=pos_err2,

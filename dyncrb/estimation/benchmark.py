@@ -29,10 +29,10 @@ def _window_run(scenario: Scenario, n_epochs: int, q_m2_s3: float) -> dict[str, 
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.perf_counter()
     if q_m2_s3 == 0.0:
-        rec = batch_smoother_q0(pb.schedule, x0, pb.P0, meas, truth=None)
+        rec = batch_smoother_q0(pb.schedule, x0, pb.P0, meas, truth=None, covariance=False)
     else:
         rec = batch_smoother_spacetime(pb.schedule, x0, pb.P0, meas, q_m2_s3=q_m2_s3,
-                                       truth=None)
+                                       truth=None, covariance=False)
     wall = time.perf_counter() - t0
     err = rec.x - truth
     return {
@@ -41,7 +41,7 @@ def _window_run(scenario: Scenario, n_epochs: int, q_m2_s3: float) -> dict[str, 
         "rmse_m": float(np.sqrt(np.mean(np.sum(err[..., :3] ** 2, axis=-1)))),
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "rss_before_mib": rss0 / 1024.0,
-        "note": "one trial, without the NEES covariances; peak RSS of a fresh process",
+        "note": "one trial, estimates only (no covariances); peak RSS of a fresh process",
     }
 
 

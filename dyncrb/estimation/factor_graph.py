@@ -151,12 +151,21 @@ def _gauss_newton(lin: Any, x: FloatArray, *, max_iter: int, tol_m: float
 
 def batch_smoother_q0(schedule: Schedule, x0: FloatArray, P0: FloatArray,
                       meas: Measurements, *, truth: FloatArray | None = None,
-                      rtol: float = 1e-11, max_iter: int = 10, tol_m: float = 1e-4
-                      ) -> FilterRecord:
-    """Batch smoother with deterministic dynamics (see the module docstring)."""
+                      rtol: float = 1e-11, max_iter: int = 10, tol_m: float = 1e-4,
+                      covariance: bool = True) -> FilterRecord:
+    """Batch smoother with deterministic dynamics (see the module docstring).
+
+    ``covariance=False`` skips the covariances (a dense 6n x 6n inverse) and the NEES.
+    """
     n = schedule.n_sats
     pb = _Q0Problem(schedule, meas, x0, P0, rtol)
     x, g, _ = _gauss_newton(pb.linearise, x0.copy(), max_iter=max_iter, tol_m=tol_m)
+    if not covariance:
+        X = pb.trajectory(x).states()
+        pos_err2, nees, nees_pos, _ = _error_arrays(X, truth)
+        return FilterRecord(t_s=schedule.t_s, x=X, pos_err2=pos_err2,
+                            trace_pos=np.full(pos_err2.shape, np.nan), nees=nees,
+                            nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
     Lam, _ = g.hessian()  # keys 0 ... n - 1 in order
     P_init = np.linalg.inv(Lam)
     tr = pb.trajectory(x)
@@ -256,8 +265,13 @@ class _SpaceTimeProblem:
 def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
                              meas: Measurements, *, q_m2_s3: float,
                              truth: FloatArray | None = None, rtol: float = 1e-11,
-                             max_iter: int = 10, tol_m: float = 1e-4) -> FilterRecord:
-    """Batch smoother with process noise over every epoch's states (module docstring)."""
+                             max_iter: int = 10, tol_m: float = 1e-4,
+                             covariance: bool = True) -> FilterRecord:
+    """Batch smoother with process noise over every epoch's states (module docstring).
+
+    ``covariance=False`` skips the smoothed covariances (dense, ``O((6n)^3)`` per epoch) and
+    the NEES.
+    """
     from dyncrb.bounds.smoothing import smoothed_information_pass
 
     n = schedule.n_sats
@@ -268,6 +282,9 @@ def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
     n_t = X.shape[0]
     pos_err2, nees, nees_pos, E = _error_arrays(X, truth)
     trace_pos = np.full((n_t, n), np.nan)
+    if not covariance:
+        return FilterRecord(t_s=schedule.t_s, x=X, pos_err2=pos_err2, trace_pos=trace_pos,
+                            nees=nees, nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
     _, Phi = pb.step(X)
     G = np.linalg.cholesky(white_acceleration_q(pb.dt, q_m2_s3))
     idx = np.arange(n)

@@ -135,7 +135,9 @@ def _gauss_newton(lin: Any, x: FloatArray, *, max_iter: int, tol_m: float
     shape = x.shape
     keys = list(range(int(np.prod(shape[:-1]))))
     for it in range(1, max_iter + 1):
-        delta = np.asarray(g.optimize().vector(keys)).reshape(shape)
+        # QR elimination: the whitened system spans ~11 orders of magnitude (a 1 km prior
+        # against 10 s of process noise), where gtsam's default Cholesky can fail
+        delta = np.asarray(g.optimize(gtsam.EliminateQR).vector(keys)).reshape(shape)
         step = 1.0
         while True:
             x_new = x + step * delta

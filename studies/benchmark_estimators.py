@@ -83,12 +83,18 @@ def bench_factors(epochs: int) -> dict:
     g.linearize(vals)
     t_custom = time.perf_counter() - t0
     t0 = time.perf_counter()
-    lin, _ = st.linearise(X)  # ranges + stations + dynamics + prior
+    g_lin = gtsam.GaussianFactorGraph()
+    st.range_factors(X, g_lin)  # inter-satellite ranges, then the station ranges
+    n_lin = g_lin.size()
     t_vec = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    lin, _ = st.linearise(X)  # ranges + stations + dynamics (with the STM integration) + prior
+    t_all = time.perf_counter() - t0
     return {"range_factors": int(n_f), "custom_linearize_s": t_custom,
             "custom_us_per_factor": 1e6 * t_custom / n_f,
-            "vectorised_all_factors_s": t_vec, "vectorised_factors": int(lin.size()),
-            "vectorised_us_per_factor": 1e6 * t_vec / lin.size()}
+            "vectorised_range_factors": int(n_lin), "vectorised_range_s": t_vec,
+            "vectorised_us_per_factor": 1e6 * t_vec / n_lin,
+            "vectorised_all_factors": int(lin.size()), "vectorised_all_s": t_all}
 
 
 def bench_estimators(epochs: int) -> dict:
@@ -122,8 +128,10 @@ def main() -> None:
     f = res["factors"]
     print(f"gtsam CustomFactor linearize: {f['range_factors']} range factors in "
           f"{f['custom_linearize_s']:.3f} s ({f['custom_us_per_factor']:.1f} us/factor)")
-    print(f"vectorised linearisation + JacobianFactors: {f['vectorised_factors']} factors in "
-          f"{f['vectorised_all_factors_s']:.3f} s ({f['vectorised_us_per_factor']:.1f} us/factor)")
+    print(f"vectorised linearisation + JacobianFactors: {f['vectorised_range_factors']} range "
+          f"factors in {f['vectorised_range_s']:.3f} s ({f['vectorised_us_per_factor']:.1f} "
+          f"us/factor); all {f['vectorised_all_factors']} factors incl. dynamics in "
+          f"{f['vectorised_all_s']:.3f} s")
     for k, v in res["estimators"].items():
         print(f"{k:45s} {1e3 * v:9.1f} ms")
 

@@ -219,19 +219,10 @@ class _SpaceTimeProblem:
         f = np.concatenate([tr.r_m[-1], tr.v_m_s[-1]], axis=-1).reshape(n_t - 1, n, 6)
         return f, tr.stm[-1].reshape(n_t - 1, n, 6, 6)
 
-    def linearise(self, X: FloatArray) -> tuple[gtsam.GaussianFactorGraph, float]:
+    def range_factors(self, X: FloatArray, g: gtsam.GaussianFactorGraph) -> float:
+        """Add the linearised range factors at states ``X`` to ``g``; returns their cost."""
         s, n = self.s, self.n
-        n_t = X.shape[0]
-        g = gtsam.GaussianFactorGraph()
-        f, Phi = self.step(X)
-        e = np.einsum("ab,kib->kia", self.W, X[1:] - f)  # whitened dynamics residual
-        A0 = -np.einsum("ab,kibc->kiac", self.W, Phi)
-        cost = float(np.sum(e * e))
-        u6 = _unit(6)
-        for k in range(n_t - 1):
-            for i in range(n):
-                g.add(gtsam.JacobianFactor(k * n + i, A0[k, i], (k + 1) * n + i, self.W,
-                                           -e[k, i], u6))
+        cost = 0.0
         r = X[..., :3]
         i, j = s.links[self.l_l, 0], s.links[self.l_l, 1]
         d = r[self.k_l, j] - r[self.k_l, i]
@@ -257,6 +248,22 @@ class _SpaceTimeProblem:
             key = kt * n + ks
             for m in range(kt.size):
                 g.add(gtsam.JacobianFactor(int(key[m]), Ag[m], bg[m:m + 1], u1))
+        return cost
+
+    def linearise(self, X: FloatArray) -> tuple[gtsam.GaussianFactorGraph, float]:
+        n = self.n
+        n_t = X.shape[0]
+        g = gtsam.GaussianFactorGraph()
+        f, Phi = self.step(X)
+        e = np.einsum("ab,kib->kia", self.W, X[1:] - f)  # whitened dynamics residual
+        A0 = -np.einsum("ab,kibc->kiac", self.W, Phi)
+        cost = float(np.sum(e * e))
+        u6 = _unit(6)
+        for k in range(n_t - 1):
+            for i in range(n):
+                g.add(gtsam.JacobianFactor(k * n + i, A0[k, i], (k + 1) * n + i, self.W,
+                                           -e[k, i], u6))
+        cost += self.range_factors(X, g)
         bp = (self.x_prior - X[0]) @ self.Linv.T
         cost += float(np.sum(bp * bp))
         for k in range(n):

@@ -58,7 +58,10 @@ def plot_anees(ax: Any, summary: Mapping[str, Any]) -> dict[str, Any]:
                                  label="95 % chi-square interval")
     ax.axhline(1.0, color="0.3", linewidth=0.8)
     ax.axvline(summary["t_nees_s"] / 60.0, color="0.5", linewidth=0.8, linestyle="-.")
-    ax.set_yscale("log")
+    vals = np.concatenate([np.asarray(a["t"], float), np.asarray(ap["t"], float)])
+    vals = vals[np.isfinite(vals) & (vals > 0)]
+    if vals.size and vals.max() / vals.min() > 4.0:
+        ax.set_yscale("log")  # diverging filters: decades
     ax.set_xlabel("Time [min]")
     ax.set_ylabel("ANEES")
     ax.grid(True, which="both", color="0.88", linewidth=0.5)

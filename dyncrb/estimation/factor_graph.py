@@ -40,7 +40,7 @@ import gtsam
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from dyncrb._typing import FloatArray
+from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError
 from dyncrb.bounds.pcrb import white_acceleration_q
 from dyncrb.estimation.ekf import FilterRecord
@@ -70,20 +70,53 @@ def _groups(keys: np.ndarray) -> list[np.ndarray]:
     return np.split(order, bounds)
 
 
-class _Q0Problem:
-    """Batch least squares over the initial states (deterministic dynamics)."""
+class _BatchProblem:
+    """What both batch parametrisations share: the ranges' residuals and the prior factors."""
 
     def __init__(self, schedule: Schedule, meas: Measurements, x_prior: FloatArray,
                  P0: FloatArray, rtol: float) -> None:
-        self.s = schedule
-        self.n = schedule.n_sats
-        self.rtol = rtol
+        self.s, self.n, self.rtol = schedule, schedule.n_sats, rtol
         self.x_prior = x_prior
         self.Linv = np.linalg.inv(np.linalg.cholesky(P0))
         self.k_l, self.l_l = np.nonzero(schedule.link_active)
         self.z_l = meas.isl_m[self.k_l, self.l_l]
-        self.link_rows = _groups(self.l_l)
         self.z_g = meas.gs_m
+
+    def link_residuals(self, r: FloatArray) -> tuple[IntArray, IntArray, FloatArray,
+                                                     FloatArray, float]:
+        """Ends ``i, j``, unit vectors ``u`` (i to j), whitened residuals and their cost of
+        every scheduled link range at positions ``r`` (n_t, n, 3)."""
+        s = self.s
+        i, j = s.links[self.l_l, 0], s.links[self.l_l, 1]
+        d = r[self.k_l, j] - r[self.k_l, i]
+        h = np.linalg.norm(d, axis=-1)
+        b = (self.z_l - h) / s.sigma_m
+        return i, j, d / h[:, None], b, float(b @ b)
+
+    def station_residuals(self, r: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+        """Unit vectors (station to satellite), whitened residuals and their cost."""
+        s = self.s
+        dg = r[s.gs_t, s.gs_sat] - s.r_gs_m[s.gs_t, s.gs_idx]
+        hg = np.linalg.norm(dg, axis=-1)
+        bg = (self.z_g - hg) / s.sigma_gs_m
+        return dg / hg[:, None], bg, float(bg @ bg)
+
+    def add_prior(self, g: gtsam.GaussianFactorGraph, x0: FloatArray) -> float:
+        """Whitened prior factors on the initial states (keys 0 ... n - 1); their cost."""
+        bp = (self.x_prior - x0) @ self.Linv.T
+        u6 = _unit(6)
+        for k in range(self.n):
+            g.add(gtsam.JacobianFactor(k, self.Linv, bp[k], u6))
+        return float(np.sum(bp * bp))
+
+
+class _Q0Problem(_BatchProblem):
+    """Batch least squares over the initial states (deterministic dynamics)."""
+
+    def __init__(self, schedule: Schedule, meas: Measurements, x_prior: FloatArray,
+                 P0: FloatArray, rtol: float) -> None:
+        super().__init__(schedule, meas, x_prior, P0, rtol)
+        self.link_rows = _groups(self.l_l)
         self.gs_rows = _groups(schedule.gs_sat) if schedule.gs_sat.size else []
 
     def trajectory(self, x0: FloatArray) -> Any:
@@ -91,40 +124,27 @@ class _Q0Problem:
                                    with_stm=True)
 
     def linearise(self, x0: FloatArray) -> tuple[gtsam.GaussianFactorGraph, float]:
-        s, n = self.s, self.n
+        s = self.s
         tr = self.trajectory(x0)
         r, Phi = tr.r_m, tr.stm
         g = gtsam.GaussianFactorGraph()
-        cost = 0.0
-        i, j = s.links[self.l_l, 0], s.links[self.l_l, 1]
-        d = r[self.k_l, j] - r[self.k_l, i]
-        h = np.linalg.norm(d, axis=-1)
-        u = d / h[:, None]
+        i, j, u, b, cost = self.link_residuals(r)
         Aj = np.einsum("mc,mcd->md", u, Phi[self.k_l, j, :3, :]) / s.sigma_m
         Ai = -np.einsum("mc,mcd->md", u, Phi[self.k_l, i, :3, :]) / s.sigma_m
-        b = (self.z_l - h) / s.sigma_m
-        cost += float(b @ b)
         L = s.links
-        for rows in self.link_rows:
+        for rows in self.link_rows:  # one factor per link: all its epochs
             li = int(self.l_l[rows[0]])
             g.add(gtsam.JacobianFactor(int(L[li, 0]), Ai[rows], int(L[li, 1]), Aj[rows],
                                        b[rows], _unit(rows.size)))
         if self.gs_rows:
-            kt, ks = s.gs_t, s.gs_sat
-            dg = r[kt, ks] - s.r_gs_m[kt, s.gs_idx]
-            hg = np.linalg.norm(dg, axis=-1)
-            ug = dg / hg[:, None]
-            Ag = np.einsum("mc,mcd->md", ug, Phi[kt, ks, :3, :]) / s.sigma_gs_m
-            bg = (self.z_g - hg) / s.sigma_gs_m
-            cost += float(bg @ bg)
-            for rows in self.gs_rows:
+            ug, bg, cg = self.station_residuals(r)
+            cost += cg
+            ks = s.gs_sat
+            Ag = np.einsum("mc,mcd->md", ug, Phi[s.gs_t, ks, :3, :]) / s.sigma_gs_m
+            for rows in self.gs_rows:  # one factor per satellite: all its station ranges
                 g.add(gtsam.JacobianFactor(int(ks[rows[0]]), Ag[rows], bg[rows],
                                            _unit(rows.size)))
-        bp = (self.x_prior - x0) @ self.Linv.T
-        cost += float(np.sum(bp * bp))
-        for k in range(n):
-            g.add(gtsam.JacobianFactor(k, self.Linv, bp[k], _unit(6)))
-        return g, cost
+        return g, cost + self.add_prior(g, x0)
 
 
 def _gauss_newton(lin: Any, x: FloatArray, *, max_iter: int, tol_m: float
@@ -193,22 +213,17 @@ def batch_smoother_q0(schedule: Schedule, x0: FloatArray, P0: FloatArray,
                         nees=nees, nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
 
 
-class _SpaceTimeProblem:
+class _SpaceTimeProblem(_BatchProblem):
     """Batch least squares over every epoch's states with white-acceleration process noise."""
 
     def __init__(self, schedule: Schedule, meas: Measurements, x_prior: FloatArray,
                  P0: FloatArray, q: float, rtol: float) -> None:
-        self.s, self.n, self.rtol = schedule, schedule.n_sats, rtol
-        self.x_prior = x_prior
-        self.Linv = np.linalg.inv(np.linalg.cholesky(P0))
+        super().__init__(schedule, meas, x_prior, P0, rtol)
         dt = np.diff(schedule.t_s)
         if np.ptp(dt) > 1e-9 * dt[0]:
             raise ParameterError("fg-batch with q > 0 needs a uniform time grid")
         self.dt = float(dt[0])
         self.W = np.linalg.inv(np.linalg.cholesky(white_acceleration_q(self.dt, q)))
-        self.k_l, self.l_l = np.nonzero(schedule.link_active)
-        self.z_l = meas.isl_m[self.k_l, self.l_l]
-        self.z_g = meas.gs_m
 
     def step(self, X: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Flow and STM of one step from every epoch but the last, (n_t - 1, n, 6[, 6])."""
@@ -222,31 +237,22 @@ class _SpaceTimeProblem:
     def range_factors(self, X: FloatArray, g: gtsam.GaussianFactorGraph) -> float:
         """Add the linearised range factors at states ``X`` to ``g``; returns their cost."""
         s, n = self.s, self.n
-        cost = 0.0
         r = X[..., :3]
-        i, j = s.links[self.l_l, 0], s.links[self.l_l, 1]
-        d = r[self.k_l, j] - r[self.k_l, i]
-        h = np.linalg.norm(d, axis=-1)
-        u = d / h[:, None] / s.sigma_m
-        b = (self.z_l - h) / s.sigma_m
-        cost += float(b @ b)
+        i, j, u, b, cost = self.link_residuals(r)
         u1 = _unit(1)
         ki = self.k_l * n + i
         kj = self.k_l * n + j
         A = np.zeros((u.shape[0], 1, 6))
-        A[:, 0, :3] = u
-        for m in range(u.shape[0]):
+        A[:, 0, :3] = u / s.sigma_m
+        for m in range(u.shape[0]):  # gtsam's Python API builds one factor per call
             g.add(gtsam.JacobianFactor(int(ki[m]), -A[m], int(kj[m]), A[m], b[m:m + 1], u1))
         if s.gs_t.size:
-            kt, ks = s.gs_t, s.gs_sat
-            dg = r[kt, ks] - s.r_gs_m[kt, s.gs_idx]
-            hg = np.linalg.norm(dg, axis=-1)
-            Ag = np.zeros((kt.size, 1, 6))
-            Ag[:, 0, :3] = dg / hg[:, None] / s.sigma_gs_m
-            bg = (self.z_g - hg) / s.sigma_gs_m
-            cost += float(bg @ bg)
-            key = kt * n + ks
-            for m in range(kt.size):
+            ug, bg, cg = self.station_residuals(r)
+            cost += cg
+            Ag = np.zeros((ug.shape[0], 1, 6))
+            Ag[:, 0, :3] = ug / s.sigma_gs_m
+            key = s.gs_t * n + s.gs_sat
+            for m in range(key.size):
                 g.add(gtsam.JacobianFactor(int(key[m]), Ag[m], bg[m:m + 1], u1))
         return cost
 
@@ -264,11 +270,7 @@ class _SpaceTimeProblem:
                 g.add(gtsam.JacobianFactor(k * n + i, A0[k, i], (k + 1) * n + i, self.W,
                                            -e[k, i], u6))
         cost += self.range_factors(X, g)
-        bp = (self.x_prior - X[0]) @ self.Linv.T
-        cost += float(np.sum(bp * bp))
-        for k in range(n):
-            g.add(gtsam.JacobianFactor(k, self.Linv, bp[k], u6))
-        return g, cost
+        return g, cost + self.add_prior(g, X[0])
 
 
 def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,

@@ -387,6 +387,16 @@ def joint_information_dense(
     return J.reshape(6 * n, 6 * n)
 
 
+def position_information_dense(D: FloatArray, L: FloatArray, links: IntArray) -> FloatArray:
+    """Dense 6n x 6n information of one epoch's ranges from its position blocks ``D``
+    (n, 3, 3) and ``L`` (n_links, 3, 3) (:func:`measurement_blocks` at that epoch)."""
+    Dm = np.zeros((D.shape[0], 6, 6))
+    Dm[:, :3, :3] = D
+    Lm = np.zeros((links.shape[0], 6, 6))
+    Lm[:, :3, :3] = L
+    return joint_information_dense(Dm, Lm, links)
+
+
 def joint_pcrb_dense(
     t_s: FloatArray,
     r_m: FloatArray,
@@ -425,11 +435,7 @@ def joint_pcrb_dense(
     for k in range(n_t):
         if k:
             J = _predict_dense_blockdiag(J, Phi[k - 1], G_sat)
-        Dm = np.zeros((n, 6, 6))
-        Dm[:, :3, :3] = D_meas[k]
-        Lm = np.zeros((links.shape[0], 6, 6))
-        Lm[:, :3, :3] = L_meas[k]
-        J = J + joint_information_dense(Dm, Lm, links)
+        J = J + position_information_dense(D_meas[k], L_meas[k], links)
         U = gauge_modes(r_m[k], v_m_s[k], gauge)
         if U.shape[1]:
             # constrained CRB for errors orthogonal to U: (Pi J Pi)^+ = (Pi J Pi + U U^T)^-1
@@ -477,6 +483,7 @@ __all__ = [
     "joint_pcrb_sparse",
     "link_information_blocks",
     "measurement_blocks",
+    "position_information_dense",
     "rayleigh_quotient_scaled",
     "rigid_modes",
     "step_transition_matrices",

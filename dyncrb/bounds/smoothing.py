@@ -32,6 +32,7 @@ from dyncrb.bounds.joint import (
     _predict_dense_blockdiag,
     joint_information_dense,
     measurement_blocks,
+    position_information_dense,
 )
 from dyncrb.bounds.pcrb import covariance_bound
 
@@ -127,11 +128,7 @@ def smoothed_information_pass(
                               gamma_gs_per_m2)
 
     def Jm(k: int) -> FloatArray:
-        Dm = np.zeros((n, 6, 6))
-        Dm[:, :3, :3] = D[k]
-        Lm = np.zeros((links.shape[0], 6, 6))
-        Lm[:, :3, :3] = L[k]
-        return joint_information_dense(Dm, Lm, links)
+        return position_information_dense(D[k], L[k], links)
 
     D0 = np.zeros((n, 6, 6)) if J0_diag is None else np.asarray(J0_diag, dtype=float)
     if G_sat is None:

@@ -44,8 +44,9 @@ def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
                    help="white-acceleration PSD of truth and estimator [m^2/s^3] "
                    "(1e-12 km^2/s^3 = 1e-6 m^2/s^3; default 0)")
     p.add_argument("--neighbours", choices=NEIGHBOURS, default="consistent",
-                   help="ekf-local: neighbour positions from their estimates as exact "
-                   "(naive), with their uncertainty (consistent, default), or the truth")
+                   help="ekf-local: neighbours' estimates taken as exact (naive), with their "
+                   "uncertainty added to the range noise (reff), neighbourhood filters restarted "
+                   "by covariance intersection (consistent, default), or the true positions")
     p.add_argument("--anchorless", action="store_true", help="no ground-station ranges")
     p.add_argument("--prior-sigma-m", type=float, default=1000.0,
                    help="initial position sigma per axis [m] (default 1000)")
@@ -56,7 +57,8 @@ def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration-s", type=float, default=None,
                    help="span [s] (default: the scenario's)")
     p.add_argument("--window-epochs", type=int, default=0,
-                   help="fg-batch/fg-incremental: epochs per window (0: the whole span)")
+                   help="fg-batch/fg-incremental: epochs per window (0: the whole span); "
+                   "ekf-local consistent: epochs between restarts (0: 60)")
     p.add_argument("--t-converged-s", type=float, default=1000.0,
                    help="start of the efficiency window [s] (default 1000)")
     p.add_argument("--t-nees-s", type=float, default=None,
@@ -123,7 +125,7 @@ def _build_parser() -> argparse.ArgumentParser:
         help="EKFs and gtsam smoothers against their bounds (Walker 12x10 and Starlink)",
         description="Monte Carlo comparison of the estimators with the bounds: centralised "
         "EKF and gtsam batch smoother on the Walker 12 x 10 shell (q = 0 and 1e-6 m^2/s^3), "
-        "the decentralised EKFs (naive, consistent, true neighbours) on the Walker shell and on "
+        "the decentralised EKFs (naive, R_eff, consistent, true neighbours) on the Walker shell and on "
         "Starlink, and the gtsam smoother on the full constellation over a window. Each case "
         "goes into its own resumable folder DIR/<case>; DIR/summary.json has the table.",
     )

@@ -46,7 +46,7 @@ def study_cases(*, quick: bool = False, trials: int = 200) -> list[Case]:
                      duration_s=d)
                 for e, q in (("ekf-joint", 0.0), ("ekf-joint", Q_SMALL), ("fg-batch", 0.0))] + [
             Case(f"walker_ekf-local_{nb}_q0", "walker_12x10", "ekf-local", 0.0, n, nb,
-                 t_converged_s=200.0, duration_s=d) for nb in ("naive", "consistent", "truth")]
+                 t_converged_s=200.0, duration_s=d) for nb in ("naive", "reff", "consistent", "truth")]
     few = max(2, trials // 10)
     return [
         Case("walker_ekf-joint_q0", "walker_12x10", "ekf-joint", 0.0, trials, t_nees_s=2860.0),
@@ -54,9 +54,9 @@ def study_cases(*, quick: bool = False, trials: int = 200) -> list[Case]:
         Case("walker_fg-batch_q0", "walker_12x10", "fg-batch", 0.0, trials, t_nees_s=2860.0),
         Case(f"walker_fg-batch_q{Q_SMALL:g}", "walker_12x10", "fg-batch", Q_SMALL, few),
         *(Case(f"walker_ekf-local_{nb}_q0", "walker_12x10", "ekf-local", 0.0, few, nb)
-          for nb in ("naive", "consistent", "truth")),
+          for nb in ("naive", "reff", "consistent", "truth")),
         *(Case(f"starlink_ekf-local_{nb}_q0", "starlink_phase1", "ekf-local", 0.0, 2, nb)
-          for nb in ("naive", "consistent")),
+          for nb in ("naive", "reff", "consistent")),
     ]
 
 

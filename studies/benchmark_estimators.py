@@ -29,6 +29,7 @@ from threadpoolctl import threadpool_limits
 
 from dyncrb.estimation.ekf import JointEKF, LocalEKF
 from dyncrb.estimation.factor_graph import _SpaceTimeProblem, batch_smoother_q0
+from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
 from dyncrb.measurement.simulate import Schedule
 from dyncrb.montecarlo.problem import MonteCarloConfig, build_problem, trial_truth_and_measurements
 from dyncrb.scenario import load_scenario
@@ -101,9 +102,11 @@ def bench_estimators(epochs: int) -> dict:
     out = {}
     for name in ("walker_12x10", "starlink_phase1"):
         pb, truth, meas, x0 = _problem(name, epochs)
-        for nb in ("naive", "consistent"):
+        for nb in ("naive", "reff", "consistent"):
             t0 = time.perf_counter()
-            LocalEKF(pb.schedule, neighbours=nb).run(x0, pb.P0, meas, truth=truth)
+            filt = (NeighbourhoodEKF(pb.schedule) if nb == "consistent"
+                    else LocalEKF(pb.schedule, neighbours=nb))
+            filt.run(x0, pb.P0, meas, truth=truth)
             out[f"{name}_ekf-local_{nb}_s_per_epoch"] = (time.perf_counter() - t0) / epochs
         if name == "walker_12x10":
             t0 = time.perf_counter()

@@ -250,3 +250,89 @@ def test_incremental_smoother_refuses_deterministic_dynamics(small_problem):
     _, meas, x0 = trial_truth_and_measurements(pb, 0)
     with pytest.raises(ValueError, match="q > 0"):
         incremental_smoother(pb.schedule, x0, pb.P0, meas, q_m2_s3=0.0)
+
+
+# --- the consistent decentralised filter (neighbourhood EKFs, covariance intersection) ---
+
+def test_neighbour_table_lists_each_link_at_both_ends():
+    from dyncrb.estimation.neighbourhood import neighbour_table
+
+    links = np.array([[0, 1], [1, 2], [2, 0], [3, 1]])
+    table, slot = neighbour_table(links, 5)
+    assert table.shape == (5, 3)
+    assert sorted(table[1][table[1] >= 0]) == [0, 2, 3]
+    assert np.all(table[4] == -1)
+    for a, (i, j) in enumerate(links):
+        assert table[i, slot[a, 0]] == j
+        assert table[j, slot[a, 1]] == i
+
+
+def test_intersection_restart_bounds_any_joint_covariance(small_problem):
+    # covariance intersection: blockdiag(P_s / w_s) >= any joint with those marginals
+    from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
+
+    pb = small_problem(anchored=False)
+    f = NeighbourhoodEKF(pb.schedule, self_weight=0.3)
+    n = pb.schedule.n_sats
+    members = np.concatenate([[0], f.table[0][f.table[0] >= 0]])
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        A = rng.standard_normal((6 * members.size, 6 * members.size))
+        A[:, :6] *= 10.0  # strongly correlated, unequal scales
+        M = A @ A.T
+        P = np.broadcast_to(np.eye(6), (n, 6, 6)).copy()
+        for b, s in enumerate(members):
+            P[s] = M[6 * b:6 * b + 6, 6 * b:6 * b + 6]
+        Pa = f._restart(np.zeros((n, 6)), P, first=False)[0]
+        D = Pa[:M.shape[0], :M.shape[0]] - M
+        assert np.linalg.eigvalsh(0.5 * (D + D.T)).min() > -1e-9 * np.abs(M).max()
+    # the first window keeps the (independent) priors as they are
+    Pa = f._restart(np.zeros((n, 6)), P, first=True)[0]
+    np.testing.assert_allclose(Pa[:6, :6], P[0])
+
+
+def test_one_window_of_a_linked_pair_is_the_centralised_ekf(small_problem):
+    # two satellites, one link, no stations, no restart: each end's neighbourhood filter is the
+    # joint EKF of the pair (up to the linear propagation of the copy's correction)
+    from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
+    from dyncrb.measurement.simulate import make_schedule
+
+    pb = small_problem(anchored=False, prior_sigma_m=100.0, prior_sigma_m_s=0.1)
+    s = pb.schedule
+    a = int(np.argmax(s.link_active.sum(axis=0)))
+    pair = s.links[a]
+    sched = make_schedule(s.t_s, np.array([[0, 1]]), s.link_active[:, a:a + 1], 2, s.sigma_m)
+    truth = pb.nominal.states()[:, pair]
+    g = trial_generators(1, 0)
+    meas = simulate_measurements(sched, truth[..., :3], rng_isl=g["isl"], rng_gs=g["gs"])
+    x0 = truth[0] + g["prior"].standard_normal((2, 6)) * np.sqrt(np.diag(pb.P0))
+    ref = JointEKF(sched).run(x0, pb.P0, meas, truth=truth)
+    got = NeighbourhoodEKF(sched, window_epochs=10_000).run(x0, pb.P0, meas, truth=truth)
+    # the copy's STM is taken on the frozen reference, ~100 m from the estimate: relative
+    # differences of order 100 m / 7000 km = 1.4e-5
+    np.testing.assert_allclose(got.trace_pos, ref.trace_pos, rtol=1e-5)
+    err = np.sqrt(ref.pos_err2)
+    np.testing.assert_allclose(np.sqrt(got.pos_err2), err, rtol=1e-4, atol=1e-3)
+
+
+def test_consistent_local_filter_is_conservative_where_reff_is_not(small_problem):
+    from scipy.stats import chi2
+
+    from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
+
+    pb = small_problem()
+    n_tr = 4
+    nees, err0, err1, nees_reff = [], [], [], []
+    for k in range(n_tr):
+        truth, meas, x0 = trial_truth_and_measurements(pb, k)
+        rec = NeighbourhoodEKF(pb.schedule, window_epochs=5).run(x0, pb.P0, meas, truth=truth)
+        nees.append(rec.nees_pos)
+        err0.append(rec.pos_err2[0].mean())
+        err1.append(rec.pos_err2[-1].mean())
+        reff = LocalEKF(pb.schedule, neighbours="reff").run(x0, pb.P0, meas, truth=truth)
+        nees_reff.append(reff.nees_pos[-1] / reff.dof_pos)
+    dof = n_tr * rec.dof_pos
+    # the NEES summed over trials at each epoch stays below its 99.9 % chi-square quantile
+    assert np.all(np.sum(nees, axis=0) < chi2.ppf(0.999, dof))
+    assert np.mean(err1) < 0.5 * np.mean(err0)  # and the errors come down: it is stable
+    assert min(nees_reff) > 100.0  # the R_eff variant claims far more than it knows

@@ -12,6 +12,7 @@ from dyncrb.estimation.ekf import (
     joseph_update,
     propagate_step,
 )
+from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
 
 __all__ = [
     "NEIGHBOUR_MODES",
@@ -19,6 +20,7 @@ __all__ = [
     "FilterRecord",
     "JointEKF",
     "LocalEKF",
+    "NeighbourhoodEKF",
     "joseph_update",
     "propagate_step",
 ]

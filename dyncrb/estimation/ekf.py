@@ -19,13 +19,16 @@ Estimators
     * ``"naive"``: the neighbour's current (predicted) estimate, as if exact.  The estimator
       counterpart of the paper's per-satellite bound; it ignores the neighbours' errors and the
       correlation that exchanging ranges creates, so it is overconfident and can diverge.
-    * ``"consistent"``: the neighbour's estimate, with its uncertainty along the line of sight
+    * ``"reff"``: the neighbour's estimate, with its uncertainty along the line of sight
       added to the noise, ``R_eff = sigma^2 + u^T P_j u`` (``P_j`` its position covariance).
       This treats a neighbour's error as white from epoch to epoch, while it is a slowly
       varying bias correlated with the satellite's own error, so the filter stays overconfident
-      (see the README for the measured behaviour).  Covariance intersection of each range was
-      tried and rejected: every rank-1 fusion inflates the unobserved directions (radial
-      position, velocity) by ``1 / w``, and the filter diverged within minutes.
+      and, on Starlink, diverges (see the README for the measured behaviour).  Covariance
+      intersection of each range was tried and rejected: every rank-1 fusion inflates the
+      unobserved directions (radial position, velocity) by ``1 / w``, and the filter diverged
+      within minutes.  The consistent decentralised filter is
+      :class:`~dyncrb.estimation.neighbourhood.NeighbourhoodEKF` (intersection once per window,
+      of full-rank neighbourhood estimates).
     * ``"truth"``: the neighbours' true positions (a reference: this filter has the model of
       the per-satellite PCRB and approaches it).
 
@@ -53,7 +56,7 @@ from dyncrb.bounds.pcrb import white_acceleration_q
 from dyncrb.measurement.simulate import Measurements, Schedule
 from dyncrb.propagation.j2 import propagate_numerical
 
-NEIGHBOUR_MODES = ("naive", "consistent", "truth")
+NEIGHBOUR_MODES = ("naive", "reff", "truth")
 UPDATE_FORMS = ("sparse", "filterpy")
 MAX_JOINT_SATS = 400
 
@@ -159,7 +162,7 @@ class LocalEKF:
     ----------
     schedule : Schedule
         The ranges taken at every epoch.
-    neighbours : {"naive", "consistent", "truth"}
+    neighbours : {"naive", "reff", "truth"}
         What a satellite uses for a neighbour's position (see the module docstring).
     q_m2_s3 : float
         White-acceleration intensity of the filter's process noise [m^2/s^3] (>= 0).
@@ -167,7 +170,7 @@ class LocalEKF:
         Tolerance of the prediction integrator.
     """
 
-    def __init__(self, schedule: Schedule, *, neighbours: str = "consistent",
+    def __init__(self, schedule: Schedule, *, neighbours: str = "reff",
                  q_m2_s3: float = 0.0, rtol: float = 1e-11) -> None:
         if neighbours not in NEIGHBOUR_MODES:
             raise ParameterError(f"neighbours = {neighbours!r} is not one of "
@@ -200,14 +203,14 @@ class LocalEKF:
                         z: FloatArray, var: FloatArray, *, other: IntArray | None = None
                         ) -> tuple[FloatArray, FloatArray]:
         """Update each satellite with its rows (range ``z`` to position ``p``, variance
-        ``var``); rows ``:other.size`` are neighbour ranges (for the consistent variant)."""
+        ``var``); rows ``:other.size`` are neighbour ranges (for the ``reff`` variant)."""
         if owner.size == 0:
             return x, P
         d = x[owner, :3] - p
         h = np.linalg.norm(d, axis=-1)
         u = d / h[:, None]
         var = var.copy()
-        if self.neighbours == "consistent" and other is not None and other.size:
+        if self.neighbours == "reff" and other is not None and other.size:
             m = other.size
             var[:m] += np.einsum("ma,mab,mb->m", u[:m], P[other, :3, :3], u[:m])
         order = np.argsort(owner, kind="stable")

@@ -35,7 +35,7 @@ from dyncrb.scenario import Scenario
 from dyncrb.simulation import scenario_geometry
 
 ESTIMATORS = ("ekf-local", "ekf-joint", "fg-batch", "fg-incremental")
-NEIGHBOURS = ("naive", "consistent", "truth")
+NEIGHBOURS = ("naive", "reff", "consistent", "truth")
 # entropy tag of the outage pattern's stream, distinct from every trial's SeedSequence(seed, (k,))
 _OUTAGE_TAG = 0x6F757467
 
@@ -58,12 +58,16 @@ class MonteCarloConfig:
         Standard deviations of the initial estimate per axis [m, m/s] (> 0).
     anchored : bool
         Use the scenario's ground stations (False: inter-satellite ranges only).
-    neighbours : {"naive", "consistent", "truth"}
-        Neighbour handling of the decentralised EKF (ignored by the others).
+    neighbours : {"naive", "reff", "consistent", "truth"}
+        Neighbour handling of the decentralised EKF (ignored by the others): ``naive``,
+        ``reff`` and ``truth`` are :class:`~dyncrb.estimation.ekf.LocalEKF`'s modes;
+        ``consistent`` is :class:`~dyncrb.estimation.neighbourhood.NeighbourhoodEKF`.
     outage_probability : float
         Probability that a scheduled range is dropped (one fixed pattern for all trials).
     window_epochs : int
-        Epochs per window of the factor-graph smoothers (0: the whole span).
+        Epochs per window of the factor-graph smoothers (0: the whole span), or between the
+        covariance-intersection restarts of ``ekf-local`` with ``consistent`` neighbours (0:
+        the default, 60).
     t_converged_s : float
         Start of the window over which efficiency is summarised [s].
     t_nees_s : float or None
@@ -246,6 +250,12 @@ def _run_trial(pb: Problem, trial: int) -> Any:
     cfg = pb.config
     truth, meas, x0 = trial_truth_and_measurements(pb, trial)
     rtol = cfg.scenario.propagation.rtol
+    if cfg.estimator == "ekf-local" and cfg.neighbours == "consistent":
+        from dyncrb.estimation.neighbourhood import DEFAULT_WINDOW_EPOCHS, NeighbourhoodEKF
+
+        return NeighbourhoodEKF(pb.schedule, window_epochs=cfg.window_epochs
+                                or DEFAULT_WINDOW_EPOCHS, q_m2_s3=cfg.q_m2_s3,
+                                rtol=rtol).run(x0, pb.P0, meas, truth=truth)
     if cfg.estimator == "ekf-local":
         from dyncrb.estimation.ekf import LocalEKF
 

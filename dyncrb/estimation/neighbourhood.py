@@ -1,0 +1,242 @@
+"""Decentralised filter that stays consistent: neighbourhood EKFs restarted by covariance
+intersection.
+
+Why the simple decentralised filters fail
+-----------------------------------------
+A satellite that ranges to a neighbour ``j`` and takes ``j``'s broadcast estimate as the other
+end (the ``naive`` and ``reff`` variants of :class:`~dyncrb.estimation.ekf.LocalEKF`) makes
+two errors.  (1) ``j``'s error is a slowly varying *bias* over many epochs, not white noise, so
+every epoch re-counts the same information.  (2) ``j``'s error is *correlated* with the
+satellite's own, because both were built from the ranges they exchanged: the mode the
+inter-satellite links cannot see (the constellation moving together) is counted as known.
+Both make the covariances collapse to the decimetre level while the errors stay at
+kilometres, and the stations' ranges are then shut out.
+
+The model
+---------
+Time is cut into windows of ``window_epochs`` epochs.  At the start of a window, satellite ``i``
+builds a local joint state: its own state and a copy of each neighbour's (the neighbours'
+broadcast estimates, 6 each, up to ``S`` neighbours; dimension ``6 (1 + S)``).  Within the
+window it runs an ordinary EKF on that joint state with the ranges it takes itself (its links,
+measured against its *copies* of the neighbours, and its station ranges), so (1) is handled
+exactly: a neighbour's error is a state, carried by its dynamics (STM of the neighbour's
+frozen reference trajectory; process noise added to every copy).  The neighbours' own updates
+during the window are not used until the next window starts.
+
+(2) is handled at the restart by **covariance intersection** (Julier & Uhlmann 1997): for
+estimates with unknown cross-covariances and marginals ``P_0 ... P_S``,
+``blockdiag(P_0 / w_0, ..., P_S / w_S)`` with ``w_s > 0``, ``sum w_s = 1`` bounds their joint
+covariance from above.  Started from that bound, the window's EKF is consistent (up to
+linearisation), and so is its marginal for the satellite's own state, which is all it keeps.
+The weights are ``w_0 = self_weight`` for the own state and ``(1 - self_weight) / S_i`` for
+each of the ``S_i`` neighbours.  The first window needs no intersection: the initial errors are
+independent.
+
+The price of consistency is information: a neighbour's estimate enters with its covariance
+inflated by ``S_i / (1 - self_weight)``, and the own estimate by ``1 / self_weight`` at every
+restart, so the filter is conservative (ANEES below 1) and stays well above the per-satellite
+PCRB.  Longer windows lose less at restarts but pass information on more slowly.
+
+Units: metres, seconds; states ``[r, v]`` in the propagation frame.  Cost per epoch
+``O(n (6 (1 + S))^3)``; two propagations (own estimates and the frozen neighbour references).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from dyncrb._typing import FloatArray, IntArray
+from dyncrb._validation import check_int, check_range
+from dyncrb.bounds.pcrb import white_acceleration_q
+from dyncrb.estimation.ekf import (
+    FilterRecord,
+    _check_run_inputs,
+    _Recorder,
+    joseph_update,
+    propagate_step,
+)
+from dyncrb.measurement.simulate import Measurements, Schedule
+
+
+def neighbour_table(links: IntArray, n_sats: int) -> tuple[IntArray, IntArray]:
+    """Neighbours of every satellite over the link list.
+
+    Returns
+    -------
+    table : ndarray of int, shape (n_sats, S)
+        ``table[i, s]``: the ``s``-th neighbour of ``i`` (``-1`` for unused slots).
+    slot : ndarray of int, shape (n_links, 2)
+        ``slot[a, 0]``: the slot of ``links[a, 1]`` in ``links[a, 0]``'s table; ``slot[a, 1]``
+        the reverse.
+    """
+    links = np.asarray(links, dtype=np.int64).reshape(-1, 2)
+    owner = np.concatenate([links[:, 0], links[:, 1]])
+    other = np.concatenate([links[:, 1], links[:, 0]])
+    pair = np.unique(owner * n_sats + other)  # sorted by owner, then neighbour
+    o, nb = pair // n_sats, pair % n_sats
+    counts = np.bincount(o, minlength=n_sats)
+    S = int(counts.max()) if counts.size else 0
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    pos = np.arange(o.size) - starts[o]
+    table = np.full((n_sats, max(S, 1)), -1, dtype=np.int64)
+    table[o, pos] = nb
+    index = {int(p): int(s) for p, s in zip(pair, pos, strict=True)}
+    slot = np.array([[index[int(a * n_sats + b)], index[int(b * n_sats + a)]]
+                     for a, b in links], dtype=np.int64).reshape(-1, 2)
+    return table, slot
+
+
+DEFAULT_WINDOW_EPOCHS = 60
+DEFAULT_SELF_WEIGHT = 0.5
+
+
+class NeighbourhoodEKF:
+    """Consistent decentralised EKF (see the module docstring), vectorised over satellites.
+
+    Parameters
+    ----------
+    schedule : Schedule
+    window_epochs : int
+        Epochs per window between covariance-intersection restarts (1 ... 100000).
+    self_weight : float
+        Intersection weight of the own estimate, in (0, 1); the neighbours share the rest.
+    q_m2_s3 : float
+        White-acceleration intensity [m^2/s^3] (>= 0).
+    rtol : float
+        Tolerance of the prediction integrator.
+    """
+
+    def __init__(self, schedule: Schedule, *, window_epochs: int = DEFAULT_WINDOW_EPOCHS,
+                 self_weight: float = DEFAULT_SELF_WEIGHT, q_m2_s3: float = 0.0, rtol: float = 1e-11) -> None:
+        self.schedule = schedule
+        self.window = check_int("window_epochs", window_epochs, low=1, high=100000)
+        self.w0 = check_range("self_weight", self_weight, low=0.0, high=1.0,
+                              low_inclusive=False, high_inclusive=False)
+        self.q = check_range("q_m2_s3", q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")
+        self.rtol = rtol
+        self.table, self.slot = neighbour_table(schedule.links, schedule.n_sats)
+        self.S = self.table.shape[1]
+
+    def _restart(self, x: FloatArray, P: FloatArray, first: bool) -> FloatArray:
+        """Joint covariance bound (n, D, D) at a window start from the own blocks ``P``."""
+        n, S = self.table.shape
+        D = 6 * (1 + S)
+        valid = self.table >= 0
+        deg = np.maximum(valid.sum(axis=1), 1)
+        w_self = np.ones(n) if first else np.full(n, self.w0)
+        w_nb = np.ones(n) if first else (1.0 - self.w0) / deg
+        Pa = np.zeros((n, 1 + S, 6, 1 + S, 6))
+        idx = np.arange(n)
+        Pa[idx, 0, :, 0, :] = P / w_self[:, None, None]
+        nbP = np.where(valid[..., None, None], P[np.maximum(self.table, 0)],
+                       np.eye(6))  # unused slots: any positive block, never measured
+        for s in range(S):
+            Pa[idx, 1 + s, :, 1 + s, :] = nbP[:, s] / np.where(valid[:, s], w_nb, 1.0)[:,
+                                                                                   None, None]
+        return Pa.reshape(n, D, D)
+
+    def _predict(self, Pa: FloatArray, Phi_own: FloatArray, Phi_ref: FloatArray,
+                 dt: float) -> FloatArray:
+        n, S = self.table.shape
+        F = np.concatenate([Phi_own[:, None], Phi_ref[np.maximum(self.table, 0)]], axis=1)
+        P5 = Pa.reshape(n, 1 + S, 6, 1 + S, 6)
+        P5 = np.einsum("nbac,nbcmd,nmed->nbame", F, P5, F, optimize=True)
+        if self.q:
+            Q = white_acceleration_q(dt, self.q)
+            b = np.arange(1 + S)
+            P5[:, b, :, b, :] += Q
+        Pa = P5.reshape(Pa.shape)
+        return 0.5 * (Pa + np.swapaxes(Pa, -1, -2))
+
+    def _update(self, k: int, x_own: FloatArray, x_nb: FloatArray, Pa: FloatArray,
+                meas: Measurements) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """EKF update of every satellite's joint state with its own ranges of epoch ``k``."""
+        s = self.schedule
+        n, S = self.table.shape
+        D = 6 * (1 + S)
+        a, gs_sat, gs_pos = s.epoch(k)
+        i, j = s.links[a, 0], s.links[a, 1]
+        z_isl = meas.isl_m[k, a]
+        # each link is used by both ends, each against its copy of the other
+        owner = np.concatenate([i, j, gs_sat])
+        col = np.concatenate([self.slot[a, 0], self.slot[a, 1],
+                              np.full(gs_sat.size, -1)])  # -1: a station (no neighbour)
+        isl = col >= 0
+        far = np.empty((owner.size, 3))
+        far[isl] = x_nb[owner[isl], col[isl], :3]
+        far[~isl] = gs_pos
+        z = np.concatenate([z_isl, z_isl, meas.gs_m[s.gs_offsets[k]:s.gs_offsets[k + 1]]])
+        var = np.where(isl, s.sigma_m**2, s.sigma_gs_m**2)
+        if owner.size == 0:
+            return x_own, x_nb, Pa
+        d = x_own[owner, :3] - far
+        h = np.linalg.norm(d, axis=-1)
+        u = d / h[:, None]
+        order = np.argsort(owner, kind="stable")
+        o = owner[order]
+        counts = np.bincount(o, minlength=n)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        slot_row = np.arange(o.size) - starts[o]
+        sats = np.flatnonzero(counts)
+        row = np.searchsorted(sats, o)
+        M = int(counts.max())
+        H = np.zeros((sats.size, M, D))
+        H[row, slot_row, :3] = u[order]
+        c = col[order]
+        m_isl = c >= 0
+        cols = 6 * (1 + c[m_isl, None]) + np.arange(3)
+        H[row[m_isl, None], slot_row[m_isl, None], cols] = -u[order][m_isl]
+        y = np.zeros((sats.size, M))
+        y[row, slot_row] = z[order] - h[order]
+        R = np.zeros((sats.size, M, M))
+        R[:, np.arange(M), np.arange(M)] = 1.0  # padding rows: H = 0, y = 0, no effect
+        R[row, slot_row, slot_row] = var[order]
+        xa = np.concatenate([x_own[sats], x_nb[sats].reshape(sats.size, -1)], axis=1)
+        xa_new, Pa_s = joseph_update(xa, Pa[sats], H, y, R)
+        dx = xa_new - xa
+        x_own, x_nb, Pa = x_own.copy(), x_nb.copy(), Pa.copy()
+        x_own[sats] += dx[:, :6]
+        x_nb[sats] += dx[:, 6:].reshape(sats.size, S, 6)
+        Pa[sats] = Pa_s
+        return x_own, x_nb, Pa
+
+    def run(self, x0: FloatArray, P0: FloatArray, meas: Measurements, *,
+            truth: FloatArray | None = None,
+            progress: Callable[[int, int], None] | None = None) -> FilterRecord:
+        """Filter all epochs from ``x0`` (n, 6), ``P0`` ((n,) 6, 6); returns the own
+        estimates, their covariances and (with ``truth``) the per-satellite NEES."""
+        s = self.schedule
+        n, S = self.table.shape
+        x, P = _check_run_inputs(s, x0, P0, meas, truth)
+        rec = _Recorder(s.t_s, n, truth)
+        t = s.t_s
+        nb = np.maximum(self.table, 0)
+        x_ref = x.copy()  # the neighbours' estimates frozen at the window start, propagated
+        delta = np.zeros((n, S, 6))  # each satellite's correction to its copies
+        Pa = np.zeros((n, 6 * (1 + S), 6 * (1 + S)))
+        for k in range(s.n_times):
+            if k:
+                dt = float(t[k] - t[k - 1])
+                both, Phi = propagate_step(np.concatenate([x, x_ref]), dt, rtol=self.rtol)
+                x, x_ref = both[:n], both[n:]
+                Phi_own, Phi_ref = Phi[:n], Phi[n:]
+                delta = np.einsum("nsab,nsb->nsa", Phi_ref[nb], delta)
+                Pa = self._predict(Pa, Phi_own, Phi_ref, dt)
+            if k % self.window == 0:
+                if k:
+                    P = Pa[:, :6, :6]
+                x_ref = x.copy()
+                delta = np.zeros((n, S, 6))
+                Pa = self._restart(x, P, first=(k == 0))
+            x_nb = x_ref[nb] + delta
+            x, x_nb, Pa = self._update(k, x, x_nb, Pa, meas)
+            delta = x_nb - x_ref[nb]
+            rec.record(k, x, Pa[:, :6, :6])
+            if progress is not None:
+                progress(k + 1, s.n_times)
+        return rec.result(n)
+
+
+__all__ = ["DEFAULT_SELF_WEIGHT", "DEFAULT_WINDOW_EPOCHS", "NeighbourhoodEKF", "neighbour_table"]

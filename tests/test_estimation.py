@@ -336,3 +336,21 @@ def test_consistent_local_filter_is_conservative_where_reff_is_not(small_problem
     assert np.all(np.sum(nees, axis=0) < chi2.ppf(0.999, dof))
     assert np.mean(err1) < 0.5 * np.mean(err0)  # and the errors come down: it is stable
     assert min(nees_reff) > 100.0  # the R_eff variant claims far more than it knows
+
+
+def test_second_order_range_terms_match_monte_carlo():
+    # a 390-km cross-plane link with kilometre errors: E|d| and var|d| by sampling
+    from dyncrb.estimation.neighbourhood import range_second_order
+
+    rng = np.random.default_rng(8)
+    d0 = np.array([390e3, 0.0, 0.0])
+    A = rng.standard_normal((3, 3)) * 4000.0
+    P = A @ A.T
+    samples = np.linalg.norm(d0 + rng.multivariate_normal(np.zeros(3), P, 400_000), axis=1)
+    u = d0 / np.linalg.norm(d0)
+    bias, extra = range_second_order(u[None], np.array([390e3]), P[None])
+    se_mean = samples.std() / np.sqrt(samples.size)
+    assert bias[0] > 8 * se_mean  # the term is resolved by the sample
+    assert abs(samples.mean() - 390e3 - bias[0]) < 4 * se_mean
+    var = u @ P @ u + extra[0]
+    assert abs(samples.var() / var - 1) < 4 * np.sqrt(2 / samples.size) + 1e-3

@@ -147,6 +147,19 @@ class _Q0Problem(_BatchProblem):
         return g, cost + self.add_prior(g, x0)
 
 
+def _solve(g: gtsam.GaussianFactorGraph) -> gtsam.VectorValues:
+    """gtsam's multifrontal solution (COLAMD): Cholesky, or QR where Cholesky fails.
+
+    The whitened system spans ~11 orders of magnitude (a 1 km prior against 10 s of process
+    noise), where Cholesky can report an indeterminate system; QR is ~9x slower on the
+    space-time graph (measured: 2.3 s against 20 s for 60 epochs of Walker 12 x 10).
+    """
+    try:
+        return g.optimize()  # default elimination: EliminatePreferCholesky
+    except RuntimeError:
+        return g.optimize(gtsam.EliminateQR)
+
+
 def _gauss_newton(lin: Any, x: FloatArray, *, max_iter: int, tol_m: float
                   ) -> tuple[FloatArray, gtsam.GaussianFactorGraph, int]:
     """Backtracking Gauss-Newton: ``lin(x) -> (linear graph, cost)``; the update is gtsam's
@@ -155,9 +168,7 @@ def _gauss_newton(lin: Any, x: FloatArray, *, max_iter: int, tol_m: float
     shape = x.shape
     keys = list(range(int(np.prod(shape[:-1]))))
     for it in range(1, max_iter + 1):
-        # QR elimination: the whitened system spans ~11 orders of magnitude (a 1 km prior
-        # against 10 s of process noise), where gtsam's default Cholesky can fail
-        delta = np.asarray(g.optimize(gtsam.EliminateQR).vector(keys)).reshape(shape)
+        delta = np.asarray(_solve(g).vector(keys)).reshape(shape)
         step = 1.0
         while True:
             x_new = x + step * delta
@@ -287,8 +298,12 @@ def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
 
     n = schedule.n_sats
     pb = _SpaceTimeProblem(schedule, meas, x0, P0, q_m2_s3, rtol)
-    # initial guess: the prior mean propagated without noise
-    init = propagate_numerical(x0[:, :3], x0[:, 3:], schedule.t_s, rtol=rtol).states()
+    # initial guess: the deterministic (q = 0) fit of the same ranges, a cheap problem over
+    # the initial states only; from it Gauss-Newton needs one or two space-time iterations
+    # (each a full elimination of the space-time graph) instead of five or more from the prior
+    q0 = _Q0Problem(schedule, meas, x0, P0, rtol)
+    x_init, _, _ = _gauss_newton(q0.linearise, x0.copy(), max_iter=max_iter, tol_m=1.0)
+    init = q0.trajectory(x_init).states()
     X, _, _ = _gauss_newton(pb.linearise, init, max_iter=max_iter, tol_m=tol_m)
     n_t = X.shape[0]
     pos_err2, nees, nees_pos, E = _error_arrays(X, truth)

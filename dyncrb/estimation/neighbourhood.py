@@ -60,6 +60,19 @@ from dyncrb.estimation.ekf import (
 from dyncrb.measurement.simulate import Measurements, Schedule
 
 
+def range_second_order(u: FloatArray, h: FloatArray, P_d: FloatArray
+                       ) -> tuple[FloatArray, FloatArray]:
+    """Second-order mean and variance terms of a range ``|d|`` with ``d ~ N(d_hat, P_d)``.
+
+    With the Hessian ``Hs = (I - u u^T) / h`` at ``h = |d_hat|``, ``u = d_hat / h``:
+    ``E|d| ~ h + tr(Hs P_d) / 2`` and ``var|d| ~ u^T P_d u + tr(Hs P_d Hs P_d) / 2`` (the
+    Gaussian second-order filter).  Returns the mean term and the extra variance, shapes (m,).
+    """
+    Hs = (np.eye(3) - u[:, :, None] * u[:, None, :]) / h[:, None, None]
+    M = Hs @ P_d
+    return 0.5 * np.trace(M, axis1=-2, axis2=-1), 0.5 * np.einsum("mab,mba->m", M, M)
+
+
 def neighbour_table(links: IntArray, n_sats: int) -> tuple[IntArray, IntArray]:
     """Neighbours of every satellite over the link list.
 
@@ -104,37 +117,57 @@ class NeighbourhoodEKF:
         Intersection weight of the own estimate, in (0, 1); the neighbours share the rest.
     q_m2_s3 : float
         White-acceleration intensity [m^2/s^3] (>= 0).
+    second_order : bool
+        Add the Gaussian second-order terms of the range to its prediction and variance
+        (``h + tr(Hs P_d) / 2`` and ``sigma^2 + tr(Hs P_d Hs P_d) / 2``, with ``Hs`` the range's
+        Hessian and ``P_d`` the covariance of the line-of-sight vector).
     rtol : float
         Tolerance of the prediction integrator.
     """
 
     def __init__(self, schedule: Schedule, *, window_epochs: int = DEFAULT_WINDOW_EPOCHS,
-                 self_weight: float = DEFAULT_SELF_WEIGHT, q_m2_s3: float = 0.0, rtol: float = 1e-11) -> None:
+                 self_weight: float = DEFAULT_SELF_WEIGHT, q_m2_s3: float = 0.0,
+                 second_order: bool = True, rtol: float = 1e-11) -> None:
         self.schedule = schedule
         self.window = check_int("window_epochs", window_epochs, low=1, high=100000)
         self.w0 = check_range("self_weight", self_weight, low=0.0, high=1.0,
                               low_inclusive=False, high_inclusive=False)
         self.q = check_range("q_m2_s3", q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")
+        self.second_order = bool(second_order)
         self.rtol = rtol
         self.table, self.slot = neighbour_table(schedule.links, schedule.n_sats)
         self.S = self.table.shape[1]
+
+    def weights(self, P: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Intersection weights ``(w_self (n,), w_neighbours (n, S))`` from the own blocks.
+
+        The own estimate keeps ``self_weight``; the neighbours share the rest in proportion
+        to their position information ``1 / tr P_pos``, so a well-localised neighbour (one
+        that sees a station) passes on more than a poorly localised one.
+        """
+        valid = self.table >= 0
+        info = 1.0 / np.trace(P[:, :3, :3], axis1=-2, axis2=-1)
+        nb_info = np.where(valid, info[np.maximum(self.table, 0)], 0.0)
+        share = nb_info / np.maximum(nb_info.sum(axis=1, keepdims=True), 1e-300)
+        return np.full(P.shape[0], self.w0), (1.0 - self.w0) * share
 
     def _restart(self, x: FloatArray, P: FloatArray, first: bool) -> FloatArray:
         """Joint covariance bound (n, D, D) at a window start from the own blocks ``P``."""
         n, S = self.table.shape
         D = 6 * (1 + S)
         valid = self.table >= 0
-        deg = np.maximum(valid.sum(axis=1), 1)
-        w_self = np.ones(n) if first else np.full(n, self.w0)
-        w_nb = np.ones(n) if first else (1.0 - self.w0) / deg
+        if first:
+            w_self, w_nb = np.ones(n), np.ones((n, S))
+        else:
+            w_self, w_nb = self.weights(P)
         Pa = np.zeros((n, 1 + S, 6, 1 + S, 6))
         idx = np.arange(n)
         Pa[idx, 0, :, 0, :] = P / w_self[:, None, None]
         nbP = np.where(valid[..., None, None], P[np.maximum(self.table, 0)],
                        np.eye(6))  # unused slots: any positive block, never measured
         for s in range(S):
-            Pa[idx, 1 + s, :, 1 + s, :] = nbP[:, s] / np.where(valid[:, s], w_nb, 1.0)[:,
-                                                                                   None, None]
+            Pa[idx, 1 + s, :, 1 + s, :] = nbP[:, s] / np.where(valid[:, s], w_nb[:, s],
+                                                                1.0)[:, None, None]
         return Pa.reshape(n, D, D)
 
     def _predict(self, Pa: FloatArray, Phi_own: FloatArray, Phi_ref: FloatArray,
@@ -174,6 +207,20 @@ class NeighbourhoodEKF:
         d = x_own[owner, :3] - far
         h = np.linalg.norm(d, axis=-1)
         u = d / h[:, None]
+        if self.second_order:
+            # Gaussian second-order terms of h = |d| (Hessian (I - u u^T) / h) over the
+            # covariance of d: they matter when the errors are not small against the range
+            # (kilometres against Starlink's 390-km cross-plane links)
+            Pd = Pa[owner, :3, :3].copy()
+            c_idx = 6 * (1 + np.maximum(col, 0))
+            r3 = np.arange(3)
+            Pcc = Pa[owner[:, None, None], c_idx[:, None, None] + r3[:, None],
+                     c_idx[:, None, None] + r3]
+            Pic = Pa[owner[:, None, None], r3[:, None], c_idx[:, None, None] + r3]
+            Pd[isl] += Pcc[isl] - Pic[isl] - np.swapaxes(Pic[isl], -1, -2)
+            bias, extra = range_second_order(u, h, Pd)
+            h = h + bias
+            var = var + extra
         order = np.argsort(owner, kind="stable")
         o = owner[order]
         counts = np.bincount(o, minlength=n)
@@ -239,4 +286,10 @@ class NeighbourhoodEKF:
         return rec.result(n)
 
 
-__all__ = ["DEFAULT_SELF_WEIGHT", "DEFAULT_WINDOW_EPOCHS", "NeighbourhoodEKF", "neighbour_table"]
+__all__ = [
+    "DEFAULT_SELF_WEIGHT",
+    "DEFAULT_WINDOW_EPOCHS",
+    "NeighbourhoodEKF",
+    "neighbour_table",
+    "range_second_order",
+]

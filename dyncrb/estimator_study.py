@@ -21,6 +21,10 @@ from dyncrb.montecarlo import MonteCarloConfig, run_montecarlo
 from dyncrb.scenario import Scenario, load_scenario
 
 Q_SMALL = 1e-6  # m^2/s^3 = 1e-12 km^2/s^3
+# the space-time batch smoother costs about 5 min per Walker trial on one core (three full
+# eliminations of the 412 000-unknown graph and the dense smoothed covariances for its NEES),
+# so the study runs only a few trials of it
+FG_SPACETIME_TRIALS = 4
 
 
 @dataclass(frozen=True)
@@ -52,7 +56,8 @@ def study_cases(*, quick: bool = False, trials: int = 200) -> list[Case]:
         Case("walker_ekf-joint_q0", "walker_12x10", "ekf-joint", 0.0, trials, t_nees_s=2860.0),
         Case(f"walker_ekf-joint_q{Q_SMALL:g}", "walker_12x10", "ekf-joint", Q_SMALL, trials),
         Case("walker_fg-batch_q0", "walker_12x10", "fg-batch", 0.0, trials, t_nees_s=2860.0),
-        Case(f"walker_fg-batch_q{Q_SMALL:g}", "walker_12x10", "fg-batch", Q_SMALL, few),
+        Case(f"walker_fg-batch_q{Q_SMALL:g}", "walker_12x10", "fg-batch", Q_SMALL,
+             min(trials, FG_SPACETIME_TRIALS)),
         *(Case(f"walker_ekf-local_{nb}_q0", "walker_12x10", "ekf-local", 0.0, few, nb)
           for nb in ("naive", "reff", "consistent", "truth")),
         *(Case(f"starlink_ekf-local_{nb}_q0", "starlink_phase1", "ekf-local", 0.0, 2, nb)

@@ -26,6 +26,7 @@ TRIALS = 60
     ("ekf-joint", "consistent", 0.0),
     ("ekf-joint", "consistent", 1e-6),
     ("fg-batch", "consistent", 0.0),
+    ("fg-batch", "consistent", 1e-6),
     ("ekf-local", "truth", 0.0),
     ("ekf-local", "truth", 1e-6),
 ])

@@ -13,6 +13,23 @@ import numpy as np
 from dyncrb.scenario import Scenario
 
 
+def _peak_rss_mib() -> float:
+    """This process's peak resident memory [MiB].
+
+    Linux: ``VmHWM`` of ``/proc/self/status``, which starts afresh at ``exec``.  (``ru_maxrss``
+    does not: a process spawned from a large parent reports the parent's size, measured as
+    1974 MiB against 241 MiB from a small one.)  Elsewhere ``ru_maxrss``.
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def _window_run(scenario: Scenario, n_epochs: int, q_m2_s3: float) -> dict[str, Any]:
     from dyncrb.estimation.factor_graph import batch_smoother_q0, batch_smoother_spacetime
     from dyncrb.montecarlo.problem import (
@@ -26,7 +43,7 @@ def _window_run(scenario: Scenario, n_epochs: int, q_m2_s3: float) -> dict[str, 
                            t_converged_s=0.0)
     pb = build_problem(cfg)
     truth, meas, x0 = trial_truth_and_measurements(pb, 0)
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    rss0 = _peak_rss_mib()
     t0 = time.perf_counter()
     if q_m2_s3 == 0.0:
         rec = batch_smoother_q0(pb.schedule, x0, pb.P0, meas, truth=None, covariance=False)
@@ -39,8 +56,8 @@ def _window_run(scenario: Scenario, n_epochs: int, q_m2_s3: float) -> dict[str, 
         "n_sats": int(truth.shape[1]), "n_epochs": int(truth.shape[0]),
         "q_m2_s3": q_m2_s3, "wall_s": wall, "s_per_epoch": wall / truth.shape[0],
         "rmse_m": float(np.sqrt(np.mean(np.sum(err[..., :3] ** 2, axis=-1)))),
-        "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-        "rss_before_mib": rss0 / 1024.0,
+        "peak_rss_mib": _peak_rss_mib(),
+        "rss_before_mib": rss0,
         "note": "one trial, estimates only (no covariances); peak RSS of a fresh process",
     }
 

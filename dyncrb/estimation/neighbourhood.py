@@ -28,14 +28,19 @@ estimates with unknown cross-covariances and marginals ``P_0 ... P_S``,
 ``blockdiag(P_0 / w_0, ..., P_S / w_S)`` with ``w_s > 0``, ``sum w_s = 1`` bounds their joint
 covariance from above.  Started from that bound, the window's EKF is consistent (up to
 linearisation), and so is its marginal for the satellite's own state, which is all it keeps.
-The weights are ``w_0 = self_weight`` for the own state and ``(1 - self_weight) / S_i`` for
-each of the ``S_i`` neighbours.  The first window needs no intersection: the initial errors are
-independent.
+The weights are ``w_0 = self_weight`` for the own state; the neighbours share
+``1 - self_weight`` in proportion to their position information ``1 / tr P_pos``.  The first
+window needs no intersection: the initial errors are independent.
 
-The price of consistency is information: a neighbour's estimate enters with its covariance
-inflated by ``S_i / (1 - self_weight)``, and the own estimate by ``1 / self_weight`` at every
-restart, so the filter is conservative (ANEES below 1) and stays well above the per-satellite
-PCRB.  Longer windows lose less at restarts but pass information on more slowly.
+The ranges carry the Gaussian second-order terms of ``|d|`` (:func:`range_second_order`):
+Starlink's cross-plane links are as short as 390 km, where kilometre errors bend the range by
+metres, more than its noise.
+
+The price of consistency is information: every restart inflates the own covariance by
+``1 / self_weight`` and a neighbour's by ``1 / w_j``, so the filter is conservative (ANEES
+below 1) and stays well above the joint PCRB; a satellite far from any station-visible one
+learns the common mode slowly.  Longer windows lose less at restarts but pass information on
+more slowly.
 
 Units: metres, seconds; states ``[r, v]`` in the propagation frame.  Cost per epoch
 ``O(n (6 (1 + S))^3)``; two propagations (own estimates and the frozen neighbour references).

@@ -23,8 +23,8 @@ from dyncrb.scenario import Scenario, load_scenario
 Q_SMALL = 1e-6  # m^2/s^3 = 1e-12 km^2/s^3
 # the space-time batch smoother costs about 5 min per Walker trial on one core (three full
 # eliminations of the 412 000-unknown graph and the dense smoothed covariances for its NEES),
-# so the study runs only a few trials of it
-FG_SPACETIME_TRIALS = 4
+# so the study runs only 20 trials of it (a 200-trial run is about 8 h on 2 cores)
+FG_SPACETIME_TRIALS = 20
 
 
 @dataclass(frozen=True)

@@ -354,3 +354,10 @@ def test_second_order_range_terms_match_monte_carlo():
     assert abs(samples.mean() - 390e3 - bias[0]) < 4 * se_mean
     var = u @ P @ u + extra[0]
     assert abs(samples.var() / var - 1) < 4 * np.sqrt(2 / samples.size) + 1e-3
+
+
+def test_local_ekf_points_to_the_consistent_filter(small_problem):
+    from dyncrb._validation import ParameterError
+
+    with pytest.raises(ParameterError, match="NeighbourhoodEKF"):
+        LocalEKF(small_problem().schedule, neighbours="consistent")

@@ -173,8 +173,10 @@ class LocalEKF:
     def __init__(self, schedule: Schedule, *, neighbours: str = "reff",
                  q_m2_s3: float = 0.0, rtol: float = 1e-11) -> None:
         if neighbours not in NEIGHBOUR_MODES:
+            hint = (" (the consistent decentralised filter is "
+                    "dyncrb.estimation.NeighbourhoodEKF)" if neighbours == "consistent" else "")
             raise ParameterError(f"neighbours = {neighbours!r} is not one of "
-                                 f"{', '.join(NEIGHBOUR_MODES)}")
+                                 f"{', '.join(NEIGHBOUR_MODES)}{hint}")
         self.schedule = schedule
         self.neighbours = neighbours
         self.q = check_range("q_m2_s3", q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")

@@ -215,22 +215,8 @@ class LocalEKF:
         if self.neighbours == "reff" and other is not None and other.size:
             m = other.size
             var[:m] += np.einsum("ma,mab,mb->m", u[:m], P[other, :3, :3], u[:m])
-        order = np.argsort(owner, kind="stable")
-        o = owner[order]
-        counts = np.bincount(o, minlength=x.shape[0])
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        slot = np.arange(o.size) - starts[o]
-        sats = np.flatnonzero(counts)
-        row = np.searchsorted(sats, o)
-        M = int(counts.max())
-        H = np.zeros((sats.size, M, 6))
-        H[row, slot, :3] = u[order]
-        y = np.zeros((sats.size, M))
-        y[row, slot] = z[order] - h[order]
-        R = np.zeros((sats.size, M, M))
-        R[:, np.arange(M), np.arange(M)] = 1.0  # padding rows: H = 0, y = 0, no effect
-        R[row, slot, slot] = var[order]
-        x[sats], P[sats] = joseph_update(x[sats], P[sats], H, y, R)
+        g = padded_rows(owner, x.shape[0], 6, u, z - h, var)
+        x[g.sats], P[g.sats] = joseph_update(x[g.sats], P[g.sats], g.H, g.y, g.R)
         return x, P
 
     def run(self, x0: FloatArray, P0: FloatArray, meas: Measurements, *,
@@ -266,6 +252,45 @@ class LocalEKF:
             if progress is not None:
                 progress(k + 1, s.n_times)
         return rec.result(s.n_sats)
+
+
+@dataclass(frozen=True, slots=True)
+class PaddedRows:
+    """Range rows grouped by owning satellite for a batched update.
+
+    Row ``m`` of the input sits at ``[row[k], slot[k]]`` with ``k`` its rank in ``order``;
+    the owners are ``sats``.  Padding rows have ``H = 0``, ``y = 0`` and unit variance, so they
+    change nothing.
+    """
+
+    sats: IntArray
+    order: IntArray
+    row: IntArray
+    slot: IntArray
+    H: FloatArray
+    y: FloatArray
+    R: FloatArray
+
+
+def padded_rows(owner: IntArray, n_sats: int, dim: int, u: FloatArray, innovation: FloatArray,
+                var: FloatArray) -> PaddedRows:
+    """Group rows by ``owner`` into (n_owners, M, dim) arrays, ``u`` in the first 3 columns."""
+    order = np.argsort(owner, kind="stable")
+    o = owner[order]
+    counts = np.bincount(o, minlength=n_sats)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    slot = np.arange(o.size) - starts[o]
+    sats = np.flatnonzero(counts)
+    row = np.searchsorted(sats, o)
+    M = int(counts.max())
+    H = np.zeros((sats.size, M, dim))
+    H[row, slot, :3] = u[order]
+    y = np.zeros((sats.size, M))
+    y[row, slot] = innovation[order]
+    R = np.zeros((sats.size, M, M))
+    R[:, np.arange(M), np.arange(M)] = 1.0
+    R[row, slot, slot] = var[order]
+    return PaddedRows(sats=sats, order=order, row=row, slot=slot, H=H, y=y, R=R)
 
 
 def joseph_update(x: FloatArray, P: FloatArray, H: FloatArray, y: FloatArray, R: FloatArray
@@ -455,9 +480,11 @@ __all__ = [
     "FilterRecord",
     "JointEKF",
     "LocalEKF",
+    "PaddedRows",
     "RangeRows",
     "epoch_measurements",
     "joseph_update",
+    "padded_rows",
     "propagate_step",
     "range_rows",
 ]

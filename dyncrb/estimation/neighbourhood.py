@@ -60,6 +60,7 @@ from dyncrb.estimation.ekf import (
     _check_run_inputs,
     _Recorder,
     joseph_update,
+    padded_rows,
     propagate_step,
 )
 from dyncrb.measurement.simulate import Measurements, Schedule
@@ -226,27 +227,14 @@ class NeighbourhoodEKF:
             bias, extra = range_second_order(u, h, Pd)
             h = h + bias
             var = var + extra
-        order = np.argsort(owner, kind="stable")
-        o = owner[order]
-        counts = np.bincount(o, minlength=n)
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        slot_row = np.arange(o.size) - starts[o]
-        sats = np.flatnonzero(counts)
-        row = np.searchsorted(sats, o)
-        M = int(counts.max())
-        H = np.zeros((sats.size, M, D))
-        H[row, slot_row, :3] = u[order]
-        c = col[order]
+        g = padded_rows(owner, n, D, u, z - h, var)
+        c = col[g.order]
         m_isl = c >= 0
         cols = 6 * (1 + c[m_isl, None]) + np.arange(3)
-        H[row[m_isl, None], slot_row[m_isl, None], cols] = -u[order][m_isl]
-        y = np.zeros((sats.size, M))
-        y[row, slot_row] = z[order] - h[order]
-        R = np.zeros((sats.size, M, M))
-        R[:, np.arange(M), np.arange(M)] = 1.0  # padding rows: H = 0, y = 0, no effect
-        R[row, slot_row, slot_row] = var[order]
+        g.H[g.row[m_isl, None], g.slot[m_isl, None], cols] = -u[g.order][m_isl]
+        sats = g.sats
         xa = np.concatenate([x_own[sats], x_nb[sats].reshape(sats.size, -1)], axis=1)
-        xa_new, Pa_s = joseph_update(xa, Pa[sats], H, y, R)
+        xa_new, Pa_s = joseph_update(xa, Pa[sats], g.H, g.y, g.R)
         dx = xa_new - xa
         x_own, x_nb, Pa = x_own.copy(), x_nb.copy(), Pa.copy()
         x_own[sats] += dx[:, :6]

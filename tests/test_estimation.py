@@ -283,11 +283,11 @@ def test_intersection_restart_bounds_any_joint_covariance(small_problem):
         P = np.broadcast_to(np.eye(6), (n, 6, 6)).copy()
         for b, s in enumerate(members):
             P[s] = M[6 * b:6 * b + 6, 6 * b:6 * b + 6]
-        Pa = f._restart(np.zeros((n, 6)), P, first=False)[0]
+        Pa = f._restart(P, first=False)[0]
         D = Pa[:M.shape[0], :M.shape[0]] - M
         assert np.linalg.eigvalsh(0.5 * (D + D.T)).min() > -1e-9 * np.abs(M).max()
     # the first window keeps the (independent) priors as they are
-    Pa = f._restart(np.zeros((n, 6)), P, first=True)[0]
+    Pa = f._restart(P, first=True)[0]
     np.testing.assert_allclose(Pa[:6, :6], P[0])
 
 

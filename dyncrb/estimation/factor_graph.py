@@ -8,8 +8,8 @@ with ~10^5 range factors per orbit that callback overhead dominates (measured in
 ``studies/benchmark_estimators.py``).  dyncrb therefore linearises *all* factors at once with
 numpy (ranges, station ranges, dynamics through the STMs, prior) and hands gtsam the
 whitened **linear** factors (``JacobianFactor``) to solve: gtsam does what it is best at, the
-sparse elimination (COLAMD ordering, multifrontal Cholesky) of the Gauss-Newton system, and
-Python does one vectorised linearisation per iteration.  Steps are halved while the cost does not
+sparse elimination (COLAMD ordering, multifrontal Cholesky, QR where Cholesky fails) of the
+Gauss-Newton system, and Python does one vectorised linearisation per iteration.  Steps are halved while the cost does not
 decrease (a backtracking Gauss-Newton).
 
 Two parametrisations:
@@ -299,8 +299,8 @@ def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
     n = schedule.n_sats
     pb = _SpaceTimeProblem(schedule, meas, x0, P0, q_m2_s3, rtol)
     # initial guess: the deterministic (q = 0) fit of the same ranges, a cheap problem over
-    # the initial states only; from it Gauss-Newton needs one or two space-time iterations
-    # (each a full elimination of the space-time graph) instead of five or more from the prior
+    # the initial states only; from it Gauss-Newton needs few space-time iterations, each a
+    # full elimination of the space-time graph (three over the Walker 12 x 10 orbit, measured)
     q0 = _Q0Problem(schedule, meas, x0, P0, rtol)
     x_init, _, _ = _gauss_newton(q0.linearise, x0.copy(), max_iter=max_iter, tol_m=1.0)
     init = q0.trajectory(x_init).states()

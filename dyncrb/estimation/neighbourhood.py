@@ -101,9 +101,10 @@ def neighbour_table(links: IntArray, n_sats: int) -> tuple[IntArray, IntArray]:
     pos = np.arange(o.size) - starts[o]
     table = np.full((n_sats, max(S, 1)), -1, dtype=np.int64)
     table[o, pos] = nb
-    index = {int(p): int(s) for p, s in zip(pair, pos, strict=True)}
-    slot = np.array([[index[int(a * n_sats + b)], index[int(b * n_sats + a)]]
-                     for a, b in links], dtype=np.int64).reshape(-1, 2)
+    # pair is sorted, so each directed link's rank in it gives its slot
+    slot = np.stack([pos[np.searchsorted(pair, links[:, 0] * n_sats + links[:, 1])],
+                     pos[np.searchsorted(pair, links[:, 1] * n_sats + links[:, 0])]],
+                    axis=1).astype(np.int64)
     return table, slot
 
 
@@ -157,7 +158,7 @@ class NeighbourhoodEKF:
         share = nb_info / np.maximum(nb_info.sum(axis=1, keepdims=True), 1e-300)
         return np.full(P.shape[0], self.w0), (1.0 - self.w0) * share
 
-    def _restart(self, x: FloatArray, P: FloatArray, first: bool) -> FloatArray:
+    def _restart(self, P: FloatArray, first: bool) -> FloatArray:
         """Joint covariance bound (n, D, D) at a window start from the own blocks ``P``."""
         n, S = self.table.shape
         D = 6 * (1 + S)
@@ -269,7 +270,7 @@ class NeighbourhoodEKF:
                     P = Pa[:, :6, :6]
                 x_ref = x.copy()
                 delta = np.zeros((n, S, 6))
-                Pa = self._restart(x, P, first=(k == 0))
+                Pa = self._restart(P, first=(k == 0))
             x_nb = x_ref[nb] + delta
             x, x_nb, Pa = self._update(k, x, x_nb, Pa, meas)
             delta = x_nb - x_ref[nb]

@@ -21,10 +21,9 @@ from dyncrb.montecarlo import MonteCarloConfig, run_montecarlo
 from dyncrb.scenario import Scenario, load_scenario
 
 Q_SMALL = 1e-6  # m^2/s^3 = 1e-12 km^2/s^3
-# the space-time batch smoother costs about 5 min per Walker trial on one core (three full
-# eliminations of the 412 000-unknown graph and the dense smoothed covariances for its NEES),
-# so the study runs only 20 trials of it (a 200-trial run is about 8 h on 2 cores)
-FG_SPACETIME_TRIALS = 20
+# the space-time batch smoother is the slow case: about 2.3 min per Walker trial on one core
+# (two eliminations of the 412 000-unknown graph and the dense smoothed covariances for its
+# NEES), so its 200 trials take about 4 h on 2 cores; the run resumes where it stopped
 
 
 @dataclass(frozen=True)
@@ -56,8 +55,7 @@ def study_cases(*, quick: bool = False, trials: int = 200) -> list[Case]:
         Case("walker_ekf-joint_q0", "walker_12x10", "ekf-joint", 0.0, trials, t_nees_s=2860.0),
         Case(f"walker_ekf-joint_q{Q_SMALL:g}", "walker_12x10", "ekf-joint", Q_SMALL, trials),
         Case("walker_fg-batch_q0", "walker_12x10", "fg-batch", 0.0, trials, t_nees_s=2860.0),
-        Case(f"walker_fg-batch_q{Q_SMALL:g}", "walker_12x10", "fg-batch", Q_SMALL,
-             min(trials, FG_SPACETIME_TRIALS)),
+        Case(f"walker_fg-batch_q{Q_SMALL:g}", "walker_12x10", "fg-batch", Q_SMALL, trials),
         *(Case(f"walker_ekf-local_{nb}_q0", "walker_12x10", "ekf-local", 0.0, few, nb)
           for nb in ("naive", "reff", "consistent", "truth")),
         *(Case(f"starlink_ekf-local_{nb}_q0", "starlink_phase1", "ekf-local", 0.0, 2, nb)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve, qr
+from scipy.linalg import qr, solve_triangular
 
 from dyncrb._typing import BoolArray, FloatArray, IntArray
 from dyncrb._validation import ParameterError
@@ -455,22 +455,33 @@ def joint_pcrb_dense(
                       singular=singular, final_information=J)
 
 
-def _predict_dense_blockdiag(J: FloatArray, Phi: FloatArray, G_sat: FloatArray | None
+def _predict_dense_blockdiag(J: FloatArray, Phi: FloatArray | None, G_sat: FloatArray | None
                              ) -> FloatArray:
-    """:func:`~dyncrb.bounds.pcrb.predict_information` for a block-diagonal F and G."""
-    n = Phi.shape[0]
-    Pinv = np.linalg.inv(Phi)  # (n, 6, 6)
-    J4 = J.reshape(n, 6, n, 6)
-    M = np.einsum("iab,iajc,jcd->ibjd", Pinv, J4, Pinv, optimize=True).reshape(6 * n, 6 * n)
-    M = 0.5 * (M + M.T)
+    """:func:`~dyncrb.bounds.pcrb.predict_information` for a block-diagonal F and G.
+
+    ``Phi`` (n, 6, 6) or ``None`` for the identity; ``G_sat`` (6, r), the same for every
+    satellite.  With ``M = F^-T J F^-1`` and ``B = M G``: ``M - B (I + G^T B)^-1 B^T``,
+    evaluated as ``M - Y^T Y`` with ``Y = L^-1 B^T`` and ``L L^T = I + G^T B`` (one Cholesky
+    and one triangular solve).
+    """
+    if Phi is None:
+        M = J
+    else:
+        n = Phi.shape[0]
+        Pinv = np.linalg.inv(Phi)  # (n, 6, 6)
+        M = np.einsum("iab,iajc,jcd->ibjd", Pinv, J.reshape(n, 6, n, 6), Pinv,
+                      optimize=True).reshape(J.shape)
+        M = 0.5 * (M + M.T)
     if G_sat is None:
         return M
+    n = J.shape[0] // 6
     r = G_sat.shape[1]
     MG = np.einsum("iajb,bc->iajc", M.reshape(n, 6, n, 6), G_sat).reshape(6 * n, n * r)
-    S = np.eye(n * r) + np.einsum("ab,iajc->ibjc", G_sat, MG.reshape(n, 6, n, r)).reshape(
-        n * r, n * r)
-    X = cho_solve(cho_factor(0.5 * (S + S.T)), MG.T)
-    out = M - MG @ X
+    S = np.einsum("ba,ibjc->iajc", G_sat, MG.reshape(n, 6, n, r)).reshape(n * r, n * r)
+    S = 0.5 * (S + S.T)
+    S[np.diag_indices_from(S)] += 1.0
+    Y = solve_triangular(np.linalg.cholesky(S), MG.T, lower=True, check_finite=False)
+    out = M - Y.T @ Y
     return 0.5 * (out + out.T)
 
 

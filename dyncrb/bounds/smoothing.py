@@ -13,9 +13,13 @@ and a backward part (Fraser & Potter 1969):
 
 with ``J^f_0 = J_0 + J^m_0`` (prior and the first ranges), ``J^b_{N-1} = 0`` and ``J^m_k`` the
 range information of epoch k.  Both recursions are evaluated without inverting Q or J (the
-Woodbury form of :mod:`dyncrb.bounds.pcrb`).  The backward pass stores its matrices only at
-``~sqrt(n_t)`` checkpoints and recomputes each segment during the forward pass, so memory is
-``O(sqrt(n_t) (6n)^2)`` instead of ``O(n_t (6n)^2)``.
+Woodbury form of :mod:`dyncrb.bounds.pcrb`).  The backward pass stores its matrix of every
+epoch when they fit in ``max_store_bytes`` (4 GiB by default: Walker 12 x 10 over an orbit
+takes 2.4 GB); otherwise it keeps them only at ``~sqrt(n_t)`` checkpoints and recomputes each
+segment during the forward pass (memory ``O(sqrt(n_t) (6n)^2)``, one more backward step per
+epoch).  The position marginal ``[J_{k|N}^{-1}]_{rr}`` comes from a Cholesky factor of
+``J_{k|N}`` ordered velocities first (its trailing block is the Schur complement onto the
+positions), not from a full inverse.
 
 At the last epoch the smoothing bound equals the filtering PCRB; before it, it is lower.
 """
@@ -26,6 +30,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+from scipy.linalg import solve_triangular
 
 from dyncrb._typing import BoolArray, FloatArray, IntArray
 from dyncrb.bounds.joint import (
@@ -47,11 +52,45 @@ def _congruence_blockdiag(M: FloatArray, Phi: FloatArray) -> FloatArray:
 
 def _backward(J_next: FloatArray, Phi: FloatArray, G_sat: FloatArray | None) -> FloatArray:
     """Information on x_k from information ``J_next`` on x_{k+1} through one step."""
-    n = Phi.shape[0]
     if G_sat is not None:
-        eye = np.broadcast_to(np.eye(6), (n, 6, 6))
-        J_next = _predict_dense_blockdiag(J_next, eye, G_sat)  # (J^-1 + Q)^-1
+        J_next = _predict_dense_blockdiag(J_next, None, G_sat)  # (J^-1 + Q)^-1
     return _congruence_blockdiag(J_next, Phi)
+
+
+def position_marginal(J: FloatArray, *, rcond: float = 1e-12) -> FloatArray | None:
+    """Position block ``[J^-1]_rr`` (3n, 3n) of a 6n x 6n information, or ``None`` if singular.
+
+    ``J`` is ordered satellite by satellite, ``[r, v]`` each; so is the result (``[x, y, z]``
+    per satellite).  ``J`` is scaled to unit diagonal and reordered velocities first; the
+    trailing block ``L_rr`` of its Cholesky factor is the Cholesky factor of the Schur
+    complement onto the positions, so ``[J^-1]_rr = D (L_rr L_rr^T)^-1 D``.  ``J`` counts as
+    singular when the factorisation fails or a squared pivot is below ``rcond``.
+    """
+    n = J.shape[0] // 6
+    base = 6 * np.arange(n)[:, None]
+    r_idx = (base + np.arange(3)).ravel()
+    perm = np.concatenate([(base + np.arange(3, 6)).ravel(), r_idx])
+    Jp = J[np.ix_(perm, perm)]
+    d = np.diagonal(Jp)
+    if not np.all(d > 0):
+        return None
+    s = 1.0 / np.sqrt(d)
+    try:
+        L = np.linalg.cholesky(Jp * s[:, None] * s[None, :])
+    except np.linalg.LinAlgError:
+        return None
+    if not np.min(np.diagonal(L)) ** 2 > rcond:
+        return None
+    m = 3 * n
+    Linv = solve_triangular(L[m:, m:], np.eye(m), lower=True, check_finite=False)
+    P = (Linv.T @ Linv) * s[m:, None] * s[None, m:]
+    return 0.5 * (P + P.T)
+
+
+def _position_block(P: FloatArray) -> FloatArray:
+    """Position block (3n, 3n) of a 6n x 6n covariance in satellite-major ``[r, v]`` order."""
+    n = P.shape[0] // 6
+    return P.reshape(n, 6, n, 6)[:, :3, :, :3].reshape(3 * n, 3 * n)
 
 
 def _deterministic_pass(n_t: int, n: int, Phi: FloatArray, Jm: Callable[[int], FloatArray],
@@ -72,7 +111,8 @@ def _deterministic_pass(n_t: int, n: int, Phi: FloatArray, Jm: Callable[[int], F
     inv = np.linalg.inv(cum)
     for k in range(n_t):
         Ck_t = np.swapaxes(cum[k], -1, -2)
-        on_epoch(k, _congruence_blockdiag(J, inv[k]), _congruence_blockdiag(P0, Ck_t))
+        on_epoch(k, _congruence_blockdiag(J, inv[k]),
+                 _position_block(_congruence_blockdiag(P0, Ck_t)))
 
 
 def joint_smoothing_bound(
@@ -98,8 +138,8 @@ def joint_smoothing_bound(
     out = np.full((n_t, n), np.inf)
     idx = np.arange(n)
 
-    def record(k: int, _J: FloatArray, P: FloatArray) -> None:
-        out[k] = np.trace(P.reshape(n, 6, n, 6)[idx, :3, idx, :3], axis1=-2, axis2=-1)
+    def record(k: int, _J: FloatArray, P_pos: FloatArray) -> None:
+        out[k] = np.trace(P_pos.reshape(n, 3, n, 3)[idx, :, idx, :], axis1=-2, axis2=-1)
 
     smoothed_information_pass(r_m, Phi, links, link_active, gamma_per_m2, record, G_sat=G_sat,
                               gs_visible=gs_visible, r_gs_m=r_gs_m,
@@ -120,9 +160,15 @@ def smoothed_information_pass(
     r_gs_m: FloatArray | None = None,
     gamma_gs_per_m2: float | None = None,
     J0_diag: FloatArray | None = None,
+    max_store_bytes: int = 2**32,
 ) -> None:
-    """Call ``on_epoch(k, J_s, P_s)`` with the smoothed information ``J_{k|N}`` (6n x 6n) and
-    its inverse at every epoch where it is not singular (Jacobians at ``r_m`` and ``Phi``)."""
+    """Call ``on_epoch(k, J_s, P_pos)`` with the smoothed information ``J_{k|N}`` (6n x 6n)
+    and its position marginal ``[J_{k|N}^{-1}]_rr`` (3n x 3n, :func:`position_marginal`) at
+    every epoch where it is not singular (Jacobians at ``r_m`` and ``Phi``).
+
+    ``max_store_bytes``: memory for the backward matrices of every epoch; above it, the
+    backward pass is checkpointed and recomputed (see the module docstring).
+    """
     n_t, n = r_m.shape[:2]
     D, L = measurement_blocks(r_m, links, link_active, gamma_per_m2, gs_visible, r_gs_m,
                               gamma_gs_per_m2)
@@ -135,15 +181,18 @@ def smoothed_information_pass(
         _deterministic_pass(n_t, n, Phi, Jm, joint_information_dense(
             D0, np.zeros((links.shape[0], 6, 6)), links), on_epoch)
         return
-    # backward pass, keeping checkpoints every `seg` epochs
-    seg = max(1, math.isqrt(n_t))
     checkpoints: dict[int, FloatArray] = {}
-    Jb = np.zeros((6 * n, 6 * n))
-    for k in range(n_t - 1, -1, -1):
-        if k % seg == 0:
-            checkpoints[k] = Jb
-        if k:
-            Jb = _backward(Jb + Jm(k), Phi[k - 1], G_sat)
+    if n_t * (6 * n) ** 2 * 8 <= max_store_bytes:
+        seg = n_t  # one segment: its backward pass keeps every epoch
+    else:
+        # backward pass, keeping checkpoints every `seg` epochs
+        seg = max(1, math.isqrt(n_t))
+        Jb = np.zeros((6 * n, 6 * n))
+        for k in range(n_t - 1, -1, -1):
+            if k % seg == 0:
+                checkpoints[k] = Jb
+            if k:
+                Jb = _backward(Jb + Jm(k), Phi[k - 1], G_sat)
     Jf = joint_information_dense(D0, np.zeros((links.shape[0], 6, 6)), links)
     for start in range(0, n_t, seg):
         stop = min(start + seg, n_t)
@@ -160,10 +209,10 @@ def smoothed_information_pass(
             if k:
                 Jf = _predict_dense_blockdiag(Jf, Phi[k - 1], G_sat)
             Jf = Jf + Jm(k)
-            Js = Jf + seg_b[k]
-            P, sing = covariance_bound(Js)
-            if not sing:
-                on_epoch(k, Js, P)
+            Js = Jf + seg_b.pop(k)
+            P_pos = position_marginal(Js)
+            if P_pos is not None:
+                on_epoch(k, Js, P_pos)
 
 
-__all__ = ["joint_smoothing_bound", "smoothed_information_pass"]
+__all__ = ["joint_smoothing_bound", "position_marginal", "smoothed_information_pass"]

@@ -163,10 +163,19 @@ def _solve(g: gtsam.GaussianFactorGraph) -> gtsam.VectorValues:
 def _gauss_newton(lin: Any, x: FloatArray, *, max_iter: int, tol_m: float
                   ) -> tuple[FloatArray, gtsam.GaussianFactorGraph, int]:
     """Backtracking Gauss-Newton: ``lin(x) -> (linear graph, cost)``; the update is gtsam's
-    solution of the linear graph, keyed 0 ... x.size / 6 - 1 in ``x``'s row order."""
+    solution of the linear graph, keyed 0 ... x.size / 6 - 1 in ``x``'s row order.
+
+    It stops when the largest position step is below ``tol_m`` [m], or when the next one is:
+    after a step that contracted (``s_k < s_{k-1} / 10``), the next is estimated as
+    ``s_k^2 / s_{k-1}`` (the observed rate applied once more; Gauss-Newton converges
+    quadratically on these small-residual problems, so the estimate is pessimistic).  Over the
+    Walker 12 x 10 orbit this saves the space-time smoother its third elimination: its steps
+    were 338 m, 0.082 m and 2.8e-6 m (measured).
+    """
     g, cost = lin(x)
     shape = x.shape
     keys = list(range(int(np.prod(shape[:-1]))))
+    prev = np.inf
     for it in range(1, max_iter + 1):
         delta = np.asarray(_solve(g).vector(keys)).reshape(shape)
         step = 1.0
@@ -177,8 +186,10 @@ def _gauss_newton(lin: Any, x: FloatArray, *, max_iter: int, tol_m: float
                 break
             step *= 0.5
         x, g, cost = x_new, g_new, cost_new
-        if np.max(np.abs(step * delta[..., :3])) < tol_m:
+        size = float(np.max(np.abs(step * delta[..., :3])))
+        if size < tol_m or (it > 1 and size < 0.1 * prev and size * size / prev < tol_m):
             return x, g, it
+        prev = size
     return x, g, max_iter
 
 
@@ -235,6 +246,7 @@ class _SpaceTimeProblem(_BatchProblem):
             raise ParameterError("fg-batch with q > 0 needs a uniform time grid")
         self.dt = float(dt[0])
         self.W = np.linalg.inv(np.linalg.cholesky(white_acceleration_q(self.dt, q)))
+        self.last: tuple[FloatArray | None, FloatArray | None] = (None, None)
 
     def step(self, X: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Flow and STM of one step from every epoch but the last, (n_t - 1, n, 6[, 6])."""
@@ -272,6 +284,7 @@ class _SpaceTimeProblem(_BatchProblem):
         n_t = X.shape[0]
         g = gtsam.GaussianFactorGraph()
         f, Phi = self.step(X)
+        self.last = (X, Phi)  # the STMs at the last linearisation point, for the covariances
         e = np.einsum("ab,kib->kia", self.W, X[1:] - f)  # whitened dynamics residual
         A0 = -np.einsum("ab,kibc->kiac", self.W, Phi)
         cost = float(np.sum(e * e))
@@ -311,21 +324,18 @@ def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
     if not covariance:
         return FilterRecord(t_s=schedule.t_s, x=X, pos_err2=pos_err2, trace_pos=trace_pos,
                             nees=nees, nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
-    _, Phi = pb.step(X)
+    Phi = pb.last[1] if pb.last[0] is X and pb.last[1] is not None else pb.step(X)[1]
     G = np.linalg.cholesky(white_acceleration_q(pb.dt, q_m2_s3))
     idx = np.arange(n)
 
-    def on_epoch(k: int, Js: FloatArray, Ps: FloatArray) -> None:
-        Pb = Ps.reshape(n, 6, n, 6)[idx, :, idx, :]
-        trace_pos[k] = np.trace(Pb[:, :3, :3], axis1=-2, axis2=-1)
+    def on_epoch(k: int, Js: FloatArray, P_pos: FloatArray) -> None:
+        trace_pos[k] = np.trace(P_pos.reshape(n, 3, n, 3)[idx, :, idx, :], axis1=-2, axis2=-1)
         if E is None:
             return
         ef = E[k].ravel()
         nees[k] = float(ef @ Js @ ef)
-        pos = (6 * idx[:, None] + np.arange(3)).ravel()
-        ep = ef[pos]
-        nees_pos[k] = float(ep @ cho_solve(cho_factor(Ps[np.ix_(pos, pos)],
-                                                      check_finite=False), ep,
+        ep = E[k, :, :3].ravel()
+        nees_pos[k] = float(ep @ cho_solve(cho_factor(P_pos, check_finite=False), ep,
                                            check_finite=False))
 
     s = schedule

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from filterpy.kalman import ExtendedKalmanFilter
@@ -158,6 +160,33 @@ def test_naive_local_ekf_diverges_but_true_neighbours_converge(small_problem):
     assert naive.nees[-1] / naive.dof > 100.0  # and the filter does not know it
 
 
+def test_gauss_newton_iterates_to_convergence():
+    # r(x) = x^2 - 2 per coordinate from x = 10: the first steps are large, so the ratio
+    # test must not stop early; it stops when the next step is estimated below tol
+    import gtsam
+
+    from dyncrb.estimation.factor_graph import _gauss_newton
+
+    calls = []
+
+    def lin(x):
+        calls.append(x.copy())
+        g = gtsam.GaussianFactorGraph()
+        r = x[0] ** 2 - 2.0
+        g.add(gtsam.JacobianFactor(0, np.diag(2.0 * x[0]), -r,
+                                   gtsam.noiseModel.Unit.Create(6)))
+        return g, float(r @ r)
+
+    x, _, it = _gauss_newton(lin, np.full((1, 6), 10.0), max_iter=20, tol_m=1e-9)
+    np.testing.assert_allclose(x[0], np.sqrt(2.0), rtol=0, atol=1e-9)
+    steps = [np.abs(b - a)[:, :3].max() for a, b in itertools.pairwise(calls)]
+    assert it >= 5
+    assert steps[0] > 1.0
+    # it stopped on the ratio test, one elimination earlier than on the step size alone
+    assert steps[-1] > 1e-9
+    assert steps[-1] ** 2 / steps[-2] < 1e-9
+
+
 def test_batch_smoother_covariance_is_the_smoothing_bound(small_problem):
     pb = small_problem()
     truth, meas, x0 = trial_truth_and_measurements(pb, 2)
@@ -272,7 +301,7 @@ def test_intersection_restart_bounds_any_joint_covariance(small_problem):
     from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
 
     pb = small_problem(anchored=False)
-    f = NeighbourhoodEKF(pb.schedule, self_weight=0.3)
+    f = NeighbourhoodEKF(pb.schedule, self_weight=0.3, restart="intersection")
     n = pb.schedule.n_sats
     members = np.concatenate([[0], f.table[0][f.table[0] >= 0]])
     rng = np.random.default_rng(11)
@@ -289,6 +318,58 @@ def test_intersection_restart_bounds_any_joint_covariance(small_problem):
     # the first window keeps the (independent) priors as they are
     Pa = f._restart(P, first=True)[0]
     np.testing.assert_allclose(Pa[:6, :6], P[0])
+
+
+def _fused(f, Pa, nbrs, e):
+    """Satellite 0's joint state after ``f._fuse`` with errors ``e`` (own joint state, then the
+    neighbours' own states) and every other state zero."""
+    n, S = f.table.shape
+    D = 6 * (1 + S)
+    xo, xn = np.zeros((n, 6)), np.zeros((n, S, 6))
+    xo[0] = e[:6]
+    xn[0] = e[6:D].reshape(S, 6)
+    for b, j in enumerate(nbrs):
+        xo[j] = e[D + 6 * b:D + 6 * b + 6]
+    a, c, P = f._fuse(xo, xn, Pa)
+    return np.concatenate([a[0], c[0].ravel()]), P[0]
+
+
+def test_fusion_restart_is_consistent_for_any_cross_correlation(small_problem):
+    # covariance intersection of the joint state with each neighbour's broadcast estimate:
+    # the fused estimate is linear in the errors, e_f = T e; for any joint covariance M of
+    # (own joint state, neighbours' estimates) with the filters' marginals, T M T^T <= P_f
+    from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
+
+    pb = small_problem(anchored=False)
+    f = NeighbourhoodEKF(pb.schedule, restart="fusion")
+    n, S = f.table.shape
+    nbrs = f.table[0][f.table[0] >= 0]
+    slots = np.flatnonzero(f.table[0] >= 0)
+    D = 6 * (1 + S)
+    rng = np.random.default_rng(12)
+    for trial in range(10):
+        m = D + 6 * nbrs.size  # sat 0's joint state, then its neighbours' own states
+        A = rng.standard_normal((m, m)) * rng.uniform(1.0, 30.0, m)
+        M = A @ A.T
+        if trial % 2:  # a neighbour's copy and its own estimate nearly the same error
+            M[D:D + 6, D:D + 6] = M[6:12, 6:12] + 1e-3 * np.eye(6)
+        Pa = np.broadcast_to(np.eye(D), (n, D, D)).copy()
+        Pa[0] = M[:D, :D]
+        for b, j in enumerate(nbrs):
+            Pa[j, :6, :6] = M[D + 6 * b:D + 6 * b + 6, D + 6 * b:D + 6 * b + 6]
+        base, P_f = _fused(f, Pa, nbrs, np.zeros(m))
+        T = np.stack([_fused(f, Pa, nbrs, e)[0] - base for e in np.eye(m)], axis=1)
+        # only the used slots are fused; unused ones keep their (arbitrary) blocks
+        keep = np.concatenate([np.arange(6)] + [6 * (1 + s) + np.arange(6) for s in slots])
+        true = (T @ M @ T.T)[np.ix_(keep, keep)]
+        gap = P_f[np.ix_(keep, keep)] - true
+        assert np.linalg.eigvalsh(0.5 * (gap + gap.T)).min() > -1e-9 * np.abs(true).max()
+        # where no copy is stale, it never loses own information (w = 1 is a candidate)
+        stale = any(np.trace(M[6 * (1 + s):6 * (1 + s) + 3, 6 * (1 + s):6 * (1 + s) + 3])
+                    > 100 * np.trace(M[D + 6 * b:D + 6 * b + 3, D + 6 * b:D + 6 * b + 3])
+                    for b, s in enumerate(slots))
+        if not stale:
+            assert np.linalg.slogdet(P_f[:6, :6])[1] <= np.linalg.slogdet(M[:6, :6])[1] + 1e-9
 
 
 def test_one_window_of_a_linked_pair_is_the_centralised_ekf(small_problem):
@@ -315,7 +396,8 @@ def test_one_window_of_a_linked_pair_is_the_centralised_ekf(small_problem):
     np.testing.assert_allclose(np.sqrt(got.pos_err2), err, rtol=1e-4, atol=1e-3)
 
 
-def test_consistent_local_filter_is_conservative_where_reff_is_not(small_problem):
+@pytest.mark.parametrize("restart", ["fusion", "intersection"])
+def test_consistent_local_filter_is_conservative_where_reff_is_not(small_problem, restart):
     from scipy.stats import chi2
 
     from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
@@ -325,7 +407,8 @@ def test_consistent_local_filter_is_conservative_where_reff_is_not(small_problem
     nees, err0, err1, nees_reff = [], [], [], []
     for k in range(n_tr):
         truth, meas, x0 = trial_truth_and_measurements(pb, k)
-        rec = NeighbourhoodEKF(pb.schedule, window_epochs=5).run(x0, pb.P0, meas, truth=truth)
+        rec = NeighbourhoodEKF(pb.schedule, window_epochs=5, restart=restart).run(
+            x0, pb.P0, meas, truth=truth)
         nees.append(rec.nees_pos)
         err0.append(rec.pos_err2[0].mean())
         err1.append(rec.pos_err2[-1].mean())

@@ -23,24 +23,38 @@ exactly: a neighbour's error is a state, carried by its dynamics (STM of the nei
 frozen reference trajectory; process noise added to every copy).  The neighbours' own updates
 during the window are not used until the next window starts.
 
-(2) is handled at the restart by **covariance intersection** (Julier & Uhlmann 1997): for
-estimates with unknown cross-covariances and marginals ``P_0 ... P_S``,
-``blockdiag(P_0 / w_0, ..., P_S / w_S)`` with ``w_s > 0``, ``sum w_s = 1`` bounds their joint
-covariance from above.  Started from that bound, the window's EKF is consistent (up to
-linearisation), and so is its marginal for the satellite's own state, which is all it keeps.
-The weights are ``w_0 = self_weight`` for the own state; the neighbours share
-``1 - self_weight`` in proportion to their position information ``1 / tr P_pos``.  The first
-window needs no intersection: the initial errors are independent.
+(2) is handled at the restarts by **covariance intersection** (CI; Julier & Uhlmann 1997):
+for two estimates with unknown cross-covariance and covariances ``P_a``, ``P_b``, the bound
+``blockdiag(P_a / w, P_b / (1 - w))``, ``0 < w < 1``, holds for their joint error, so a
+Kalman update with it is consistent whatever the correlation.  Two restarts are offered:
+
+``restart="fusion"`` (the default)
+    Each window start fuses every neighbour's broadcast estimate into the satellite's joint
+    state (the copy is the part it observes) by CI, one neighbour after the other; the copies
+    and their correlation with the own state carry over from window to window.  The weight
+    ``w`` of each fusion is chosen on a grid to minimise ``log det`` of the own 6 x 6 block;
+    ``w = 1`` (no fusion) is a candidate, so well-localised satellites keep their information
+    instead of halving it at every window.  A copy must stay *fresh* (position trace at most
+    100 times the neighbour's own), or the one-dimensional ranges leave it to go stale across
+    their lines of sight, to tens of kilometres, where the linearisation breaks (measured).
+    Windows are short (10 epochs): a restart costs little, and information from the stations
+    crosses one link per window.
+
+``restart="intersection"``
+    Each window starts from ``blockdiag(P_0 / w_0, ..., P_S / w_S)``, ``sum w_s = 1``: the own
+    estimate and the neighbours' broadcast ones, with ``w_0 = self_weight`` and the rest shared
+    in proportion to ``1 / tr P_pos``.  Every restart inflates the own covariance by
+    ``1 / w_0``: satellites far from the stations drift (Starlink: 17 % at 1-16 km after an
+    orbit, against none with ``fusion``).
+
+The first window needs no intersection: the initial errors are independent.  Both variants
+are consistent up to linearisation, and conservative (ANEES about 0.3-0.5): CI assumes the
+worst correlation.  They stay above the joint PCRB, which assumes every cross-covariance is
+known.
 
 The ranges carry the Gaussian second-order terms of ``|d|`` (:func:`range_second_order`):
 Starlink's cross-plane links are as short as 390 km, where kilometre errors bend the range by
 metres, more than its noise.
-
-The price of consistency is information: every restart inflates the own covariance by
-``1 / self_weight`` and a neighbour's by ``1 / w_j``, so the filter is conservative (ANEES
-below 1) and stays well above the joint PCRB; a satellite far from any station-visible one
-learns the common mode slowly.  Longer windows lose less at restarts but pass information on
-more slowly.
 
 Units: metres, seconds; states ``[r, v]`` in the propagation frame.  Cost per epoch
 ``O(n (6 (1 + S))^3)``; two propagations (own estimates and the frozen neighbour references).
@@ -53,7 +67,7 @@ from collections.abc import Callable
 import numpy as np
 
 from dyncrb._typing import FloatArray, IntArray
-from dyncrb._validation import check_int, check_range
+from dyncrb._validation import ParameterError, check_int, check_range
 from dyncrb.bounds.pcrb import white_acceleration_q
 from dyncrb.estimation.ekf import (
     FilterRecord,
@@ -108,8 +122,16 @@ def neighbour_table(links: IntArray, n_sats: int) -> tuple[IntArray, IntArray]:
     return table, slot
 
 
-DEFAULT_WINDOW_EPOCHS = 60
+def _pos_trace(P: FloatArray, c: int) -> FloatArray:
+    """``tr`` of the 3 x 3 blocks ``P[:, c:c+3, c:c+3]``."""
+    return np.trace(P[:, c:c + 3, c:c + 3], axis1=-2, axis2=-1)
+
+
+DEFAULT_WINDOW_EPOCHS = 10
 DEFAULT_SELF_WEIGHT = 0.5
+_FUSION_WEIGHTS = (0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99)
+_STALE = 100.0
+RESTARTS = ("intersection", "fusion")
 
 
 class NeighbourhoodEKF:
@@ -121,20 +143,27 @@ class NeighbourhoodEKF:
     window_epochs : int
         Epochs per window between covariance-intersection restarts (1 ... 100000).
     self_weight : float
-        Intersection weight of the own estimate, in (0, 1); the neighbours share the rest.
+        ``restart="intersection"`` only: the own estimate's weight, in (0, 1); the neighbours
+        share the rest.
     q_m2_s3 : float
         White-acceleration intensity [m^2/s^3] (>= 0).
     second_order : bool
         Add the Gaussian second-order terms of the range to its prediction and variance
         (``h + tr(Hs P_d) / 2`` and ``sigma^2 + tr(Hs P_d Hs P_d) / 2``, with ``Hs`` the range's
         Hessian and ``P_d`` the covariance of the line-of-sight vector).
+    restart : {"fusion", "intersection"}
+        How a window starts (module docstring).
     rtol : float
         Tolerance of the prediction integrator.
     """
 
     def __init__(self, schedule: Schedule, *, window_epochs: int = DEFAULT_WINDOW_EPOCHS,
                  self_weight: float = DEFAULT_SELF_WEIGHT, q_m2_s3: float = 0.0,
-                 second_order: bool = True, rtol: float = 1e-11) -> None:
+                 second_order: bool = True, restart: str = "fusion",
+                 rtol: float = 1e-11) -> None:
+        if restart not in RESTARTS:
+            raise ParameterError(f"restart = {restart!r} is not one of {', '.join(RESTARTS)}")
+        self.restart = restart
         self.schedule = schedule
         self.window = check_int("window_epochs", window_epochs, low=1, high=100000)
         self.w0 = check_range("self_weight", self_weight, low=0.0, high=1.0,
@@ -176,6 +205,50 @@ class NeighbourhoodEKF:
             Pa[idx, 1 + s, :, 1 + s, :] = nbP[:, s] / np.where(valid[:, s], w_nb[:, s],
                                                                 1.0)[:, None, None]
         return Pa.reshape(n, D, D)
+
+    def _fuse(self, x_own: FloatArray, x_nb: FloatArray, Pa: FloatArray
+              ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Fuse each neighbour's broadcast estimate into the joint state, by covariance
+        intersection with the weight (on a grid) that minimises ``log det`` of the own block.
+
+        The joint estimate ``(x_a, P_a)`` and neighbour ``j``'s own estimate ``(x_j, P_j)`` of
+        the copy ``H x_a`` have unknown cross-covariance; for any ``w`` in (0, 1] the update
+        with ``P_a / w`` and ``P_j / (1 - w)`` is consistent, and ``w = 1`` leaves the joint
+        state as it is, so a fusion with a fresh copy never loses own information.
+
+        The weight must also keep the copy fresh: ``tr`` of its position covariance at most
+        ``_STALE`` times the neighbour's own.  A copy that only the own ranges update learns
+        only their lines of sight; without a refresh it grows stale in the other directions,
+        to tens of kilometres, where the range linearisation fails and the filter becomes
+        inconsistent (measured on Walker 12 x 10 with 10-epoch windows).
+        """
+        n, S = self.table.shape
+        nb = np.maximum(self.table, 0)
+        valid = self.table >= 0
+        Pj = Pa[nb, :6, :6]  # (n, S, 6, 6): the broadcast (pre-fusion) own blocks
+        xj = x_own[nb]
+        xa = np.concatenate([x_own, x_nb.reshape(n, -1)], axis=1)
+        for s in range(S):
+            b = slice(6 * (1 + s), 6 * (2 + s))
+            nu = xj[:, s] - xa[:, b]
+            c = 6 * (1 + s)
+            limit = _STALE * np.trace(Pj[:, s, :3, :3], axis1=-2, axis2=-1)
+            best_val = np.where(_pos_trace(Pa, c) <= limit, np.linalg.slogdet(Pa[:, :6, :6])[1],
+                                np.inf)
+            best_P, best_x = Pa, xa
+            for w in _FUSION_WEIGHTS:
+                A = Pa / w
+                Sm = A[:, b, b] + Pj[:, s] / (1.0 - w)
+                Kt = np.linalg.solve(Sm, A[:, b, :])  # (n, 6, D): K^T
+                P_new = A - np.swapaxes(Kt, -1, -2) @ A[:, b, :]
+                val = np.linalg.slogdet(P_new[:, :6, :6])[1]
+                better = valid[:, s] & (val < best_val) & (_pos_trace(P_new, c) <= limit)
+                best_val = np.where(better, val, best_val)
+                best_P = np.where(better[:, None, None], P_new, best_P)
+                best_x = np.where(better[:, None],
+                                  xa + np.einsum("nad,na->nd", Kt, nu), best_x)
+            Pa, xa = 0.5 * (best_P + np.swapaxes(best_P, -1, -2)), best_x
+        return xa[:, :6], xa[:, 6:].reshape(n, S, 6), Pa
 
     def _predict(self, Pa: FloatArray, Phi_own: FloatArray, Phi_ref: FloatArray,
                  dt: float) -> FloatArray:
@@ -265,7 +338,11 @@ class NeighbourhoodEKF:
                 Phi_own, Phi_ref = Phi[:n], Phi[n:]
                 delta = np.einsum("nsab,nsb->nsa", Phi_ref[nb], delta)
                 Pa = self._predict(Pa, Phi_own, Phi_ref, dt)
-            if k % self.window == 0:
+            if k and k % self.window == 0 and self.restart == "fusion":
+                x, x_nb, Pa = self._fuse(x, x_ref[nb] + delta, Pa)
+                x_ref = x.copy()
+                delta = x_nb - x_ref[nb]
+            elif k % self.window == 0:
                 if k:
                     P = Pa[:, :6, :6]
                 x_ref = x.copy()

@@ -67,7 +67,7 @@ class MonteCarloConfig:
     window_epochs : int
         Epochs per window of the factor-graph smoothers (0: the whole span), or between the
         covariance-intersection restarts of ``ekf-local`` with ``consistent`` neighbours (0:
-        the default, 60).
+        :data:`~dyncrb.estimation.neighbourhood.DEFAULT_WINDOW_EPOCHS`).
     t_converged_s : float
         Start of the window over which efficiency is summarised [s].
     t_nees_s : float or None
@@ -120,6 +120,10 @@ class MonteCarloConfig:
         """JSON-ready description (the scenario by its settings)."""
         d = {k: v for k, v in asdict(self).items() if k != "scenario"}
         d["scenario"] = self.scenario.to_dict()
+        if self.estimator == "ekf-local" and self.neighbours == "consistent":
+            # the algorithm behind the name changed (restart by fusion, 10-epoch windows):
+            # runs of the earlier one must not resume into it
+            d["algorithm"] = "neighbourhood-fusion"
         st = self.scenario.ground.stations
         d["stations_hash"] = hashlib.sha256(np.ascontiguousarray(st.ecef_m()).tobytes()
                                             ).hexdigest()[:16] if st.n_stations else ""

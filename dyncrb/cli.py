@@ -58,7 +58,7 @@ def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
                    help="span [s] (default: the scenario's)")
     p.add_argument("--window-epochs", type=int, default=0,
                    help="fg-batch/fg-incremental: epochs per window (0: the whole span); "
-                   "ekf-local consistent: epochs between restarts (0: 60)")
+                   "ekf-local consistent: epochs between restarts (0: 10)")
     p.add_argument("--t-converged-s", type=float, default=1000.0,
                    help="start of the efficiency window [s] (default 1000)")
     p.add_argument("--t-nees-s", type=float, default=None,

@@ -221,6 +221,8 @@ class NeighbourhoodEKF:
         only their lines of sight; without a refresh it grows stale in the other directions,
         to tens of kilometres, where the range linearisation fails and the filter becomes
         inconsistent (measured on Walker 12 x 10 with 10-epoch windows).
+
+        Cost: ``S x len(_FUSION_WEIGHTS)`` batched updates of the (n, D, D) joint covariances.
         """
         n, S = self.table.shape
         nb = np.maximum(self.table, 0)
@@ -229,9 +231,9 @@ class NeighbourhoodEKF:
         xj = x_own[nb]
         xa = np.concatenate([x_own, x_nb.reshape(n, -1)], axis=1)
         for s in range(S):
-            b = slice(6 * (1 + s), 6 * (2 + s))
-            nu = xj[:, s] - xa[:, b]
             c = 6 * (1 + s)
+            b = slice(c, c + 6)
+            nu = xj[:, s] - xa[:, b]
             limit = _STALE * np.trace(Pj[:, s, :3, :3], axis1=-2, axis2=-1)
             best_val = np.where(_pos_trace(Pa, c) <= limit, np.linalg.slogdet(Pa[:, :6, :6])[1],
                                 np.inf)

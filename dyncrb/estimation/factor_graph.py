@@ -313,7 +313,8 @@ def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
     pb = _SpaceTimeProblem(schedule, meas, x0, P0, q_m2_s3, rtol)
     # initial guess: the deterministic (q = 0) fit of the same ranges, a cheap problem over
     # the initial states only; from it Gauss-Newton needs few space-time iterations, each a
-    # full elimination of the space-time graph (three over the Walker 12 x 10 orbit, measured)
+    # full elimination of the space-time graph (two over the Walker 12 x 10 orbit, measured,
+    # the second certified by the ratio test of _gauss_newton)
     q0 = _Q0Problem(schedule, meas, x0, P0, rtol)
     x_init, _, _ = _gauss_newton(q0.linearise, x0.copy(), max_iter=max_iter, tol_m=1.0)
     init = q0.trajectory(x_init).states()

@@ -238,6 +238,10 @@ def test_smoothing_bound_equals_the_batch_information(small_problem):
     # the stacked information has condition number ~5e10 (Q^-1 on velocities vs the 1 km
     # prior), so the brute-force inverse itself is good to ~eps * cond = 1e-5
     np.testing.assert_allclose(got, ref, rtol=1e-5)
+    # the checkpointed backward pass (segments of 2 epochs, recomputed) gives the same
+    low_mem = joint_smoothing_bound(t, r, Phi, s.links, act, 1 / s.sigma_m**2, G_sat=G,
+                                    J0_diag=J0, max_store_bytes=0)
+    np.testing.assert_allclose(low_mem, got, rtol=1e-10)
     # and at the last epoch it is the filtering PCRB
     f = joint_pcrb_dense(t, r, nom.v_m_s[:k_use], Phi, s.links, act, 1 / s.sigma_m**2, G_sat=G,
                          J0_diag=np.array(J0))

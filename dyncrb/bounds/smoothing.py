@@ -128,11 +128,12 @@ def joint_smoothing_bound(
     r_gs_m: FloatArray | None = None,
     gamma_gs_per_m2: float | None = None,
     J0_diag: FloatArray | None = None,
+    max_store_bytes: int = 2**32,
 ) -> FloatArray:
     """``tr P_pos`` [m^2] of the joint smoothing bound, shape (n_t, n_sats).
 
-    Parameters as :func:`dyncrb.bounds.joint.joint_pcrb_dense`; ``inf`` where the smoothed
-    information is singular.
+    Parameters as :func:`dyncrb.bounds.joint.joint_pcrb_dense`, and ``max_store_bytes`` as
+    :func:`smoothed_information_pass`; ``inf`` where the smoothed information is singular.
     """
     n_t, n = r_m.shape[:2]
     out = np.full((n_t, n), np.inf)
@@ -143,7 +144,8 @@ def joint_smoothing_bound(
 
     smoothed_information_pass(r_m, Phi, links, link_active, gamma_per_m2, record, G_sat=G_sat,
                               gs_visible=gs_visible, r_gs_m=r_gs_m,
-                              gamma_gs_per_m2=gamma_gs_per_m2, J0_diag=J0_diag)
+                              gamma_gs_per_m2=gamma_gs_per_m2, J0_diag=J0_diag,
+                              max_store_bytes=max_store_bytes)
     return out
 
 

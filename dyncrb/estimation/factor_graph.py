@@ -325,7 +325,7 @@ def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
     if not covariance:
         return FilterRecord(t_s=schedule.t_s, x=X, pos_err2=pos_err2, trace_pos=trace_pos,
                             nees=nees, nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
-    Phi = pb.last[1] if pb.last[0] is X and pb.last[1] is not None else pb.step(X)[1]
+    Phi = pb.last[1] if pb.last[0] is X else pb.step(X)[1]
     G = np.linalg.cholesky(white_acceleration_q(pb.dt, q_m2_s3))
     idx = np.arange(n)
 

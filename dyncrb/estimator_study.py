@@ -23,8 +23,8 @@ from dyncrb.scenario import Scenario, load_scenario
 Q_SMALL = 1e-6  # m^2/s^3 = 1e-12 km^2/s^3
 # the space-time batch smoother is the slow case: about 2 min per Walker trial on one core
 # (two eliminations of the 412 000-unknown graph and the dense smoothed covariances for its
-# NEES; 124 s measured), so its 200 trials take about 3.5 h on 2 cores; the run resumes where
-# it stopped
+# NEES; 125-150 s measured), so its 200 trials take about 4 h on 2 cores (86 of them took
+# 1 h 45 min); the run resumes where it stopped
 
 
 @dataclass(frozen=True)

@@ -342,7 +342,7 @@ def test_fusion_restart_is_consistent_for_any_cross_correlation(small_problem):
     # covariance intersection of the joint state with each neighbour's broadcast estimate:
     # the fused estimate is linear in the errors, e_f = T e; for any joint covariance M of
     # (own joint state, neighbours' estimates) with the filters' marginals, T M T^T <= P_f
-    from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
+    from dyncrb.estimation.neighbourhood import _STALE, NeighbourhoodEKF
 
     pb = small_problem(anchored=False)
     f = NeighbourhoodEKF(pb.schedule, restart="fusion")
@@ -370,7 +370,7 @@ def test_fusion_restart_is_consistent_for_any_cross_correlation(small_problem):
         assert np.linalg.eigvalsh(0.5 * (gap + gap.T)).min() > -1e-9 * np.abs(true).max()
         # where no copy is stale, it never loses own information (w = 1 is a candidate)
         stale = any(np.trace(M[6 * (1 + s):6 * (1 + s) + 3, 6 * (1 + s):6 * (1 + s) + 3])
-                    > 100 * np.trace(M[D + 6 * b:D + 6 * b + 3, D + 6 * b:D + 6 * b + 3])
+                    > _STALE * np.trace(M[D + 6 * b:D + 6 * b + 3, D + 6 * b:D + 6 * b + 3])
                     for b, s in enumerate(slots))
         if not stale:
             assert np.linalg.slogdet(P_f[:6, :6])[1] <= np.linalg.slogdet(M[:6, :6])[1] + 1e-9

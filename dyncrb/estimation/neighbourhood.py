@@ -234,7 +234,7 @@ class NeighbourhoodEKF:
             c = 6 * (1 + s)
             b = slice(c, c + 6)
             nu = xj[:, s] - xa[:, b]
-            limit = _STALE * np.trace(Pj[:, s, :3, :3], axis1=-2, axis2=-1)
+            limit = _STALE * _pos_trace(Pj[:, s], 0)
             best_val = np.where(_pos_trace(Pa, c) <= limit, np.linalg.slogdet(Pa[:, :6, :6])[1],
                                 np.inf)
             best_P, best_x = Pa, xa
@@ -340,16 +340,17 @@ class NeighbourhoodEKF:
                 Phi_own, Phi_ref = Phi[:n], Phi[n:]
                 delta = np.einsum("nsab,nsb->nsa", Phi_ref[nb], delta)
                 Pa = self._predict(Pa, Phi_own, Phi_ref, dt)
-            if k and k % self.window == 0 and self.restart == "fusion":
-                x, x_nb, Pa = self._fuse(x, x_ref[nb] + delta, Pa)
-                x_ref = x.copy()
-                delta = x_nb - x_ref[nb]
-            elif k % self.window == 0:
-                if k:
-                    P = Pa[:, :6, :6]
-                x_ref = x.copy()
-                delta = np.zeros((n, S, 6))
-                Pa = self._restart(P, first=(k == 0))
+            if k % self.window == 0:
+                if k and self.restart == "fusion":
+                    x, x_nb, Pa = self._fuse(x, x_ref[nb] + delta, Pa)
+                    x_ref = x.copy()
+                    delta = x_nb - x_ref[nb]
+                else:
+                    if k:
+                        P = Pa[:, :6, :6]
+                    x_ref = x.copy()
+                    delta = np.zeros((n, S, 6))
+                    Pa = self._restart(P, first=(k == 0))
             x_nb = x_ref[nb] + delta
             x, x_nb, Pa = self._update(k, x, x_nb, Pa, meas)
             delta = x_nb - x_ref[nb]

@@ -1,13 +1,27 @@
-"""Constellation geometry: Walker shells, satellite ids and ground stations."""
+"""Constellation geometry: Walker shells, satellite ids, ground stations and shell identification."""
 
 from dyncrb.constellation.ground import GroundStations, geodetic_to_ecef, load_ground_stations
+from dyncrb.constellation.identify import (
+    ShellAssignment,
+    ShellFit,
+    Unassigned,
+    identify_shells,
+)
+from dyncrb.constellation.synthetic import STRAY_KINDS, SyntheticTruth, walker_tle
 from dyncrb.constellation.walker import Constellation, WalkerShell, format_sat_id
 
 __all__ = [
+    "STRAY_KINDS",
     "Constellation",
     "GroundStations",
+    "ShellAssignment",
+    "ShellFit",
+    "SyntheticTruth",
+    "Unassigned",
     "WalkerShell",
     "format_sat_id",
     "geodetic_to_ecef",
+    "identify_shells",
     "load_ground_stations",
+    "walker_tle",
 ]

@@ -6,6 +6,7 @@ from dyncrb.topology.links import (
     line_of_sight_degree,
     link_mask,
     plus_grid_links,
+    plus_grid_links_from_assignment,
 )
 from dyncrb.topology.visibility import (
     GROUND_VISIBILITY_MODES,
@@ -26,4 +27,5 @@ __all__ = [
     "max_ground_range_m",
     "max_isl_range_m",
     "plus_grid_links",
+    "plus_grid_links_from_assignment",
 ]

@@ -19,8 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from dyncrb._typing import BoolArray, FloatArray, IntArray
-from dyncrb._validation import check_int, check_range
+from dyncrb._validation import ParameterError, check_finite_array, check_int, check_range
 from dyncrb.constants import R_EARTH_EQUATORIAL_M
+from dyncrb.constellation.identify import ShellAssignment
 from dyncrb.constellation.walker import Constellation, WalkerShell
 
 
@@ -86,6 +87,95 @@ def plus_grid_links(constellation: Constellation) -> IntArray:
     return np.concatenate(
         [_shell_plus_grid(sh, int(offsets[k])) for k, sh in enumerate(constellation.shells)]
     )
+
+
+def _nearest_on_circle(values: FloatArray, queries: FloatArray) -> IntArray:
+    """Index into ``values`` of the circularly nearest value to every query (ties: lower u)."""
+    two_pi = 2.0 * math.pi
+    v = np.mod(values, two_pi)
+    order = np.argsort(v, kind="stable")
+    vs = v[order]
+    q = np.mod(queries, two_pi)
+    hi = np.searchsorted(vs, q) % vs.size
+    lo = (hi - 1) % vs.size
+    d_hi = np.mod(vs[hi] - q, two_pi)
+    d_lo = np.mod(q - vs[lo], two_pi)
+    return order[np.where(d_lo <= d_hi, lo, hi)]
+
+
+def plus_grid_links_from_assignment(assignment: ShellAssignment, u_rad: FloatArray) -> IntArray:
+    """Candidate +grid links of an identified catalogue, shape (n_links, 2), rows ``i < j``.
+
+    Parameters
+    ----------
+    assignment : ShellAssignment
+        Shell, plane and slot of every satellite (:func:`~dyncrb.constellation.identify_shells`).
+    u_rad : ndarray, shape (n,)
+        Argument of latitude of every satellite at the epoch the links are chosen for [rad]
+        (the elements' epoch or later: the rule is invariant to a common advance of ``u``).
+
+    Returns
+    -------
+    ndarray of int, shape (n_links, 2)
+        Indices into the catalogue.
+
+    Notes
+    -----
+    Per shell with Walker ``T = P S`` and phasing ``F``:
+
+    * **In-plane**: the members of a plane, in slot order, form a ring -- each links to the next
+      satellite present (a missing slot is skipped); a plane of two gives one link, of one none.
+    * **Cross-plane**: every satellite of plane ``p`` links to the satellite of the next occupied
+      plane ``q`` (``p + dp``, wrapping from plane ``P - 1`` to 0; ``dp = 1`` unless planes are
+      missing) whose ``u`` is circularly nearest to ``u_i + 2 pi F dp / T``, the nominal phase
+      offset.  Across the seam this is the offset implied by ``F`` (plane ``P`` is plane 0
+      advanced by ``2 pi F / S``), so a complete Walker shell gives exactly
+      :func:`plus_grid_links` -- the same rows in the same order -- for any ``F``.  With uneven
+      planes a satellite may receive several backward links; :func:`link_mask` with a head
+      limit drops the longest.
+
+    Links never cross shells; unassigned satellites (``shell == -1``) get none.  Order: shell by
+    shell in ``assignment.shells`` order; in a shell the in-plane links in (plane, slot) order of
+    their first end, then the cross-plane links by source plane (the seam last) and slot; each
+    row sorted, the first occurrence of a duplicate kept.
+    """
+    shell = assignment.shell
+    n = shell.shape[0]
+    u = check_finite_array("u_rad", u_rad)
+    if u.shape != (n,):
+        raise ParameterError(
+            f"u_rad has shape {u.shape}; it must be ({n},), one value per catalogue satellite")
+    pairs = []
+    for k, fit in enumerate(assignment.shells):
+        idx = np.nonzero(shell == k)[0]
+        if idx.size == 0:
+            continue
+        idx = idx[np.lexsort((assignment.slot[idx], assignment.plane[idx]))]
+        p = assignment.plane[idx]
+        start = np.r_[0, np.nonzero(np.diff(p))[0] + 1]
+        stop = np.r_[start[1:], idx.size]
+        planes = p[start]
+        # in-plane ring: the next position in the plane, the last wrapping to the first
+        nxt = np.arange(1, idx.size + 1)
+        nxt[stop - 1] = start
+        in_plane = np.stack([idx, idx[nxt]], 1)
+        pairs.append(in_plane[idx != idx[nxt]])
+        P, T = fit.n_planes, fit.n_planes * fit.sats_per_plane
+        if planes.size < 2:
+            continue
+        for g in range(planes.size):
+            h = (g + 1) % planes.size
+            dp = (planes[h] - planes[g]) % P
+            src = idx[start[g]:stop[g]]
+            dst = idx[start[h]:stop[h]]
+            target = _nearest_on_circle(u[dst], u[src] + 2.0 * math.pi * fit.phasing_F * dp / T)
+            pairs.append(np.stack([src, dst[target]], 1))
+    if not pairs:
+        return np.zeros((0, 2), dtype=np.int64)
+    links = np.sort(np.concatenate(pairs).astype(np.int64), axis=1)
+    links = links[links[:, 0] != links[:, 1]]
+    _, first = np.unique(links, axis=0, return_index=True)
+    return links[np.sort(first)]
 
 
 def line_of_sight(
@@ -185,4 +275,5 @@ __all__ = [
     "line_of_sight_degree",
     "link_mask",
     "plus_grid_links",
+    "plus_grid_links_from_assignment",
 ]

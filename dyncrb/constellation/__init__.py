@@ -1,4 +1,4 @@
-"""Constellation geometry: Walker shells, satellite ids, ground stations and shell identification."""
+"""Constellation geometry: Walker shells, satellite ids, ground stations, shell identification."""
 
 from dyncrb.constellation.ground import GroundStations, geodetic_to_ecef, load_ground_stations
 from dyncrb.constellation.identify import (

@@ -33,8 +33,15 @@ shell.  The steps, each a vectorised numpy pass (loops run over shells and plane
    ``plane_spacing_tol`` of a grid node, no node used twice), the grid gives ``P = P'`` and plane
    ``k`` -- missing planes are then gaps of the plane numbering; otherwise ``P`` is the number of
    planes found and planes are numbered by RAAN.  ``S``: the median plane population (rounded
-   half up), or, when planes are partly filled, the larger count ``2 pi / median in-plane gap``
-   if it explains the in-plane spacing better (higher phase coherence).  ``F``: the integer in
+   half up) if it explains the in-plane spacing, else the fundamental of that spacing: with the
+   in-plane coherence ``C(S) = sum_planes |sum exp(i S u)| / n`` (1 for satellites on a grid of
+   ``2 pi / S``, also for its harmonics ``2S, 3S ..``), ``S`` is the median if
+   ``C(median) >= slot_coherence_ratio * max C`` and else the ``S`` of largest ``C`` (over
+   ``S = 1 .. 4 x largest plane population``; of equal values the smallest, the fundamental:
+   noise lowers the harmonics' coherence).  Real shells are often partly filled or phased on a
+   finer grid than their population (the January 2026 53.2 deg / 540 km shell has a median of
+   19 satellites per plane on a 5 deg grid), where the median population is not the slot
+   count.  ``F``: the integer in
    ``0 .. P-1`` maximising the circular coherence ``|sum_k w_k exp(i (psi_k - 2 pi F k / P))|``
    of the plane phases ``psi_k = arg sum exp(i S u)`` (the S-fold phase of plane ``k``, weighted
    by its resultant ``w_k``) -- the circular least-squares fit of ``S u = S u0 + 2 pi F k / P``,
@@ -43,7 +50,8 @@ shell.  The steps, each a vectorised numpy pass (loops run over shells and plane
 6. **Slots.**  With ``phi = u - 2 pi F k / T``, ``u0 = arg(sum exp(i S phi)) / S`` in
    ``[0, 2 pi / S)`` and ``slot = round((phi - u0) S / 2 pi) mod S``: the nominal ``2 pi / S`` grid,
    so missing satellites leave visible gaps.  Of two satellites in one slot the one farther from
-   the slot centre is unassigned (``SLOT_CONFLICT``).
+   the slot centre is unassigned (``SLOT_CONFLICT``); a shell left with fewer than
+   ``min_shell_sats`` satellites is dropped (``SMALL_SHELL``).
 
 Relabelling convention
 ----------------------
@@ -359,12 +367,19 @@ class _Options:
     spacing_tol: float
     population_split_ratio: float
     min_split_planes: int
+    slot_coherence_ratio: float
 
 
-def _coherence_S(u: FloatArray, plane: IntArray, S: int, n_planes: int) -> float:
-    z = (np.bincount(plane, weights=np.cos(S * u), minlength=n_planes)
-         + 1j * np.bincount(plane, weights=np.sin(S * u), minlength=n_planes))
-    return float(np.abs(z).sum() / u.size)
+def _coherence_S(u: FloatArray, plane: IntArray, S: IntArray, n_planes: int) -> FloatArray:
+    """In-plane phase coherence ``sum_planes |sum exp(i S u)| / n`` of every candidate S."""
+    out = np.empty(S.size)
+    step = max(1, 2_000_000 // max(u.size, 1))
+    onehot = np.zeros((n_planes, u.size))
+    onehot[plane, np.arange(u.size)] = 1.0
+    for j in range(0, S.size, step):
+        z = np.exp(1j * np.outer(S[j:j + step], u)) @ onehot.T  # (n_S, n_planes)
+        out[j:j + step] = np.abs(z).sum(axis=1) / u.size
+    return out
 
 
 def _fit_shell(
@@ -391,26 +406,13 @@ def _fit_shell(
         raan0 = float(plane_raan[k_group == 0][0])
     k = k_group[plane_of]
     uu = u[members]
-    # --- S: median population, or the in-plane spacing when planes are partly filled
+    # --- S: the median population if it explains the in-plane spacing, else the fundamental
     counts = np.bincount(k, minlength=P)
     S_med = max(1, math.floor(float(np.median(counts[counts > 0])) + 0.5))
-    order = np.lexsort((uu, k))
-    ks, us = k[order], uu[order]
-    same = ks[1:] == ks[:-1]
-    in_gap = np.diff(us)[same]
-    # wrap-around gap of every plane with >= 2 members
-    first = np.r_[True, ~same]
-    last = np.r_[~same, True]
-    wrap = us[first] + _TWO_PI - us[last]
-    multi = counts[ks[first]] >= 2
-    all_gaps = np.r_[in_gap, wrap[multi]]
-    S = S_med
-    if all_gaps.size:
-        S_gap = round(_TWO_PI / float(np.median(all_gaps)))
-        if S_gap > S_med:
-            cands = np.arange(S_med, S_gap + 1)
-            coh = np.array([_coherence_S(uu, k, int(c), P) for c in cands])
-            S = int(cands[np.argmax(coh >= coh.max() - 1e-9)])
+    S_cap = min(999, max(4 * int(counts.max()), S_med, 8))
+    coh = _coherence_S(uu, k, np.arange(1, S_cap + 1), P)
+    best = int(np.argmax(coh >= (1.0 - 1e-9) * coh.max())) + 1  # ties: the fundamental
+    S = S_med if coh[S_med - 1] >= opts.slot_coherence_ratio * coh.max() else best
     T = P * S
     # --- F: circular least squares of the plane phases
     zk = (np.bincount(k, weights=np.cos(S * uu), minlength=P)
@@ -451,6 +453,7 @@ def identify_shells(
     plane_spacing_tol: float = 0.25,
     population_split_ratio: float = 0.1,
     min_split_planes: int = 3,
+    slot_coherence_ratio: float = 0.9,
 ) -> ShellAssignment:
     """Identify shells, planes and slots and fit every shell's Walker ``T/P/F``.
 
@@ -489,6 +492,9 @@ def identify_shells(
         an unevenly spaced (a, inc) cluster is split into shells (step 4 of the module notes).
     min_split_planes : int
         Fewest planes of a shell made by such a split.
+    slot_coherence_ratio : float
+        A slot count ``S`` explains the in-plane spacing when its coherence is at least this
+        fraction of the best candidate's (step 5 of the module notes), in ``(0, 1]``.
 
     Returns
     -------
@@ -540,6 +546,8 @@ def identify_shells(
         population_split_ratio=check_range("population_split_ratio", population_split_ratio,
                                            low=0.0, low_inclusive=False, high=1.0),
         min_split_planes=check_int("min_split_planes", min_split_planes, low=1),
+        slot_coherence_ratio=check_range("slot_coherence_ratio", slot_coherence_ratio,
+                                         low=0.0, low_inclusive=False, high=1.0),
     )
     n = a.size
     reason = np.zeros(n, dtype=np.int8)
@@ -584,8 +592,9 @@ def identify_shells(
             found.append(((*key_c, -fit["sats_per_plane"], fit["raan0_deg"]), fit, mem, k, s, r))
 
     found.sort(key=lambda f: f[0])
-    fits = []
-    for ish, (_, fit, mem, k, s, r) in enumerate(found):
+    fits: list[ShellFit] = []
+    for _, fit, mem, k, s, r in found:
+        ish = len(fits)
         P, S = fit["n_planes"], fit["sats_per_plane"]
         # one satellite per slot: the nearest to the slot centre keeps it
         order = np.lexsort((np.abs(r), s, k))
@@ -593,6 +602,9 @@ def identify_shells(
         ko, so = k[order], s[order]
         dup[order[1:]] = (ko[1:] == ko[:-1]) & (so[1:] == so[:-1])
         ok = ~dup
+        if ok.sum() < opts.min_shell:  # e.g. a clump in one slot: no shell after all
+            reason[mem] = Unassigned.SMALL_SHELL
+            continue
         reason[mem[dup]] = Unassigned.SLOT_CONFLICT
         reason[mem[ok]] = Unassigned.ASSIGNED
         m_ok = mem[ok]

@@ -147,6 +147,112 @@ def inertial_to_geodetic(r_m: FloatArray, era_rad: FloatArray) -> tuple[FloatArr
     return lat, lon
 
 
+def teme_minus_era_angle_rad(epoch: Any, t_s: FloatArray) -> tuple[FloatArray, float]:
+    """The angle ``theta = ERA - GMST82`` at ``epoch + t_s`` [rad] and its rate [rad/s].
+
+    ``theta`` rotates TEME of date into CIRS of date about their common pole (see
+    :func:`teme_to_inertial`).  Both angles are functions of UT1 alone; UT1 - UTC is taken
+    from the bundled IERS-B table at ``epoch`` and held fixed over the span (as
+    :func:`era_series_rad` does).  Because ``theta`` changes by only about -7e-12 rad/s (the
+    precession in right ascension), an error of 1 s in UT1 moves it by 7e-12 rad (0.05 mm at
+    LEO radius).
+
+    Returns
+    -------
+    theta_rad : ndarray, shape (n_times,)
+        In ``(-pi, pi]`` (about -6 mrad in 2026).
+    theta_dot_rad_s : float
+        Its rate, from the values one day either side of the epoch.
+    """
+    import erfa
+
+    t = parse_epoch(epoch)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ERFA 'dubious year' warnings for far epochs
+        ut1 = t.ut1
+        jd1 = float(ut1.jd1)
+        jd2 = float(ut1.jd2)
+    ts = np.atleast_1d(np.asarray(t_s, dtype=float))
+    days = np.concatenate([ts / 86400.0, [-1.0, 1.0]])
+    theta = erfa.era00(jd1, jd2 + days) - erfa.gmst82(jd1, jd2 + days)
+    theta = np.mod(theta + np.pi, 2.0 * np.pi) - np.pi
+    rate = float(theta[-1] - theta[-2]) / (2.0 * 86400.0)
+    return theta[:-2], rate
+
+
+def teme_to_inertial(
+    r_teme_m: FloatArray, v_teme_m_s: FloatArray, epoch: Any, t_s: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """SGP4's TEME of date to the propagation frame (CIRS of the scenario epoch).
+
+    TEME (True Equator, Mean Equinox; Vallado et al. 2006, "Revisiting Spacetrack Report #3",
+    AIAA 2006-6753) has the true pole of date as z-axis and is tied to the Earth by the
+    IAU-1982 Greenwich mean sidereal time, ``r_TEME = R_z(GMST82) r_PEF``.  CIRS of date has the
+    same pole (the CIP) and ``r_CIRS = R_z(ERA) r_TIRS``; the pseudo-Earth-fixed and terrestrial
+    intermediate frames coincide when polar motion is left out of both.  So at each time
+
+    .. math::
+
+        \\mathbf r = R_z(\\theta)\\,\\mathbf r_{\\rm TEME}, \\quad
+        \\mathbf v = R_z(\\theta)\\,\\mathbf v_{\\rm TEME}
+            + \\dot\\theta\\,\\hat z \\times \\mathbf r, \\quad
+        \\theta = \\theta_{\\rm ERA}(t) - \\theta_{\\rm GMST82}(t)
+
+    (active rotation; ``theta`` from ERFA ``era00`` and ``gmst82`` in one vectorised call,
+    :func:`teme_minus_era_angle_rad`).  This is exactly the rotation astropy applies between
+    ``TEME(obstime=t)`` and ``CIRS(obstime=t)`` (it takes TEME's pole to be the CIP): the two
+    agree to the TIO locator s' (12 microarcsec in 2026, 0.4 mm at LEO radius).
+
+    Parameters
+    ----------
+    r_teme_m : ndarray, shape (n_times, n_sats, 3)
+        Positions in TEME of date [m] (e.g. ``Catalogue.propagate_teme``).
+    v_teme_m_s : ndarray, shape (n_times, n_sats, 3)
+        Velocities in TEME [m/s].
+    epoch : str or astropy.time.Time
+        Scenario epoch (UTC; inside the bundled IERS-B table).
+    t_s : ndarray, shape (n_times,)
+        Offsets of the rows from ``epoch`` [s].
+
+    Returns
+    -------
+    r_m, v_m_s : ndarray, shape (n_times, n_sats, 3)
+        Positions [m] and velocities [m/s] in the propagation frame.
+
+    Notes
+    -----
+    Accuracy and assumptions:
+
+    * The result is CIRS *of date* at each ``t``, used as the propagation frame, which is CIRS of
+      the epoch held fixed: the frame drift (precession-nutation of the CIP between the epoch and
+      ``t``, about 0.1 arcsec per day, i.e. 1-3 m per day at LEO radius) is not applied -- the
+      same approximation :func:`ecef_to_inertial` makes for the ground stations, so satellite to
+      station geometry stays exact.  Against astropy's full chain to CIRS of the epoch
+      (``tests/test_catalogue.py``, January 2026, Starlink) the difference grows linearly from
+      0.4 mm to 3.0 m in position and 3.4 mm/s in velocity after one day.
+    * TEME itself is only defined through SGP4: its pole (IAU-1980 nutation) differs from the
+      CIP by up to about 50 mas (1.6 m at LEO radius), far below SGP4's own error (~1 km).
+    * UT1 - UTC fixed at its epoch value (see :func:`teme_minus_era_angle_rad`; negligible).
+    """
+    r = np.asarray(r_teme_m, dtype=float)
+    v = np.asarray(v_teme_m_s, dtype=float)
+    ts = np.atleast_1d(np.asarray(t_s, dtype=float))
+    if r.ndim != 3 or r.shape[-1] != 3 or r.shape[0] != ts.size or v.shape != r.shape:
+        raise ParameterError(
+            f"teme_to_inertial: r_teme_m {r.shape} and v_teme_m_s {v.shape} must both have "
+            f"shape (n_times, n_sats, 3) with n_times = len(t_s) = {ts.size}"
+        )
+    theta, rate = teme_minus_era_angle_rad(epoch, ts)
+    rot = rotation_z(theta)  # (n_times, 3, 3)
+    # d/dt R_z(theta) = theta_dot * [z]x R_z(theta); row vectors, so multiply by transposes
+    skew = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    rot_dot = rate * (skew @ rot)
+    r_out = np.matmul(r, rot.transpose(0, 2, 1))
+    v_out = np.matmul(v, rot.transpose(0, 2, 1))
+    v_out += np.matmul(r, rot_dot.transpose(0, 2, 1))
+    return r_out, v_out
+
+
 __all__ = [
     "earth_rotation_angle_rad",
     "ecef_to_inertial",
@@ -154,4 +260,6 @@ __all__ = [
     "iers_range_mjd",
     "inertial_to_geodetic",
     "parse_epoch",
+    "teme_minus_era_angle_rad",
+    "teme_to_inertial",
 ]

@@ -1,5 +1,13 @@
-"""Constellation geometry: Walker shells, satellite ids, ground stations, shell identification."""
+"""Constellation geometry: Walker shells, satellite ids, real catalogues, shell identification
+and ground stations."""
 
+from dyncrb.constellation.catalogue import (
+    Catalogue,
+    MeanElements,
+    load_catalogue,
+    load_omm,
+    load_tle,
+)
 from dyncrb.constellation.ground import GroundStations, geodetic_to_ecef, load_ground_stations
 from dyncrb.constellation.identify import (
     ShellAssignment,
@@ -12,8 +20,10 @@ from dyncrb.constellation.walker import Constellation, WalkerShell, format_sat_i
 
 __all__ = [
     "STRAY_KINDS",
+    "Catalogue",
     "Constellation",
     "GroundStations",
+    "MeanElements",
     "ShellAssignment",
     "ShellFit",
     "SyntheticTruth",
@@ -22,6 +32,9 @@ __all__ = [
     "format_sat_id",
     "geodetic_to_ecef",
     "identify_shells",
+    "load_catalogue",
     "load_ground_stations",
+    "load_omm",
+    "load_tle",
     "walker_tle",
 ]

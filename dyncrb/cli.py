@@ -18,11 +18,48 @@ from dyncrb import __version__
 from dyncrb._validation import ParameterError
 
 
-def _add_scenario(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
+def _add_scenario(p: argparse.ArgumentParser, *, catalogue: bool = True) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
         "--scenario", type=Path, default=None, metavar="FILE",
         help="scenario TOML file (default: the built-in models/starlink_phase1.toml)",
     )
+    if not catalogue:
+        return
+    g.add_argument("--tle", type=Path, default=None, metavar="FILE",
+                   help="satellites from a TLE file (two- or three-line sets), with the "
+                   "built-in scenario's other settings and one orbit of the mean semi-major "
+                   "axis")
+    g.add_argument("--omm", type=Path, default=None, metavar="FILE",
+                   help="satellites from a CCSDS OMM file (CSV, XML or JSON), as --tle")
+    p.add_argument("--epoch", default=None, metavar="ISO",
+                   help="epoch of the initial states, ISO-8601 UTC (default: the scenario's; "
+                   "for a catalogue, its latest element epoch rounded down to the minute)")
+    p.add_argument("--drop-unassigned", action="store_true",
+                   help="catalogue: drop the satellites that belong to no shell (default: "
+                   "keep them, with line-of-sight links to their nearest neighbours)")
+
+
+def _load_scenario(args: argparse.Namespace) -> object:
+    """The scenario named by --scenario / --tle / --omm, with --epoch applied."""
+    from dyncrb.scenario import catalogue_scenario, load_scenario, with_epoch
+
+    drop = bool(getattr(args, "drop_unassigned", False))
+    for kind in ("tle", "omm"):
+        path = getattr(args, kind, None)
+        if path is not None:
+            return catalogue_scenario(path, kind, epoch=getattr(args, "epoch", None),
+                                      drop_unassigned=drop)
+    sc = load_scenario(args.scenario)
+    if getattr(args, "epoch", None) is not None:
+        sc = with_epoch(sc, args.epoch)
+    if drop and sc.constellation_source.is_catalogue and \
+            not sc.constellation_source.drop_unassigned:
+        import dataclasses
+
+        sc = sc.replace(constellation_source=dataclasses.replace(sc.constellation_source,
+                                                                 drop_unassigned=True))
+    return sc
 
 
 def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
@@ -33,7 +70,7 @@ def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
                    "fg-batch / fg-incremental: gtsam factor-graph smoothers")
     p.add_argument("--trials", type=int, required=True, metavar="N", help="number of trials")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    _add_scenario(p)
+    _add_scenario(p, catalogue=False)
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="root seed; trial k uses SeedSequence(S).spawn(N)[k] (default 0)")
     p.add_argument("--workers", type=int, default=None, metavar="K",
@@ -83,7 +120,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "figures as PNG.",
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    _add_scenario(p)
+    _add_scenario(p, catalogue=False)
     p.add_argument("--quick", action="store_true",
                    help="60 s steps instead of the scenario's (smoke test; figures differ)")
     p.add_argument("--no-figures", action="store_true", help="skip rendering the PNG figures")
@@ -92,7 +129,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
     st = sub.add_parser(
-        "study", help="study scripts (static-vs-dynamic, estimators)",
+        "study", help="study scripts (static-vs-dynamic, constellation, estimators)",
         description="Studies comparing bounds; each writes DIR/summary.json and figures.",
     )
     st_sub = st.add_subparsers(dest="study", metavar="STUDY", required=True)
@@ -104,7 +141,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "anchorless, with a sweep over the white-acceleration intensity q.",
     )
     sd.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    _add_scenario(sd)
+    _add_scenario(sd, catalogue=False)
     sd.add_argument("--orbits", type=float, default=1.0, help="span in orbits (default 1)")
     sd.add_argument("--q", type=float, nargs="+", default=[0.0, 1e-8, 1e-6],
                     metavar="Q_M2_S3",
@@ -119,6 +156,34 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="120 s steps, 4-plane sub-constellation at 240 s, gauge on the sub")
     sd.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sd.add_argument("--quiet", action="store_true", help="no progress output")
+
+    sc_ = st_sub.add_parser(
+        "constellation",
+        help="the bounds on a whole constellation (Walker, TLE or OMM), shells found "
+        "automatically",
+        description="For every satellite of a constellation (Walker shells, or a TLE / OMM "
+        "catalogue whose shells, planes and slots are found automatically): the paper's "
+        "instantaneous bound, the per-satellite PCRB for each q, and the exact joint Q = 0 PCRB "
+        "of every shell, anchored and anchorless (relative), over the span; for a catalogue "
+        "also SGP4 against two-body + J2. Writes DIR/summary.json and figures.",
+    )
+    sc_.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    _add_scenario(sc_)
+    span = sc_.add_mutually_exclusive_group()
+    span.add_argument("--orbits", type=float, default=None, metavar="N",
+                      help="span in periods of the mean semi-major axis (default: the "
+                      "scenario's span; one orbit for --tle / --omm)")
+    span.add_argument("--duration-s", type=float, default=None, metavar="S",
+                      help="span [s] instead of --orbits")
+    sc_.add_argument("--step-s", type=float, default=None, metavar="S",
+                     help="time step [s] (default: the scenario's, 10 s built in)")
+    sc_.add_argument("--q", type=float, nargs="+", default=[0.0, 1e-8], metavar="Q_M2_S3",
+                     help="white-acceleration PSDs [m^2/s^3] of the per-satellite PCRB "
+                     "(default: 0 1e-8)")
+    sc_.add_argument("--no-joint", action="store_true",
+                     help="skip the exact joint Q = 0 bound of every shell")
+    sc_.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    sc_.add_argument("--quiet", action="store_true", help="no progress output")
 
     se = st_sub.add_parser(
         "estimators",
@@ -162,8 +227,18 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_scenario(s)
     s.add_argument("--init", choices=("osculating", "mean"), default=None,
                    help="initial states (default: the scenario's)")
-    s.add_argument("--model", choices=("numerical", "analytic"), default=None,
-                   help="propagation model (default: the scenario's)")
+    s.add_argument("--model", choices=("numerical", "analytic", "sgp4"), default=None,
+                   help="propagation model (default: the scenario's); sgp4 for catalogue "
+                   "satellites only")
+    s.add_argument("--frame", choices=("inertial", "teme"), default="inertial",
+                   help="output frame: dyncrb's inertial frame (default) or, for catalogue "
+                   "satellites, SGP4's TEME")
+    span = s.add_mutually_exclusive_group()
+    span.add_argument("--orbits", type=float, default=None, metavar="N",
+                      help="span in periods of the mean semi-major axis (default: the "
+                      "scenario's span)")
+    span.add_argument("--duration-s", type=float, default=None, metavar="S",
+                      help="span [s] instead of --orbits")
     s.add_argument("--quiet", action="store_true", help="no progress output")
     return parser
 
@@ -211,7 +286,60 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study_constellation(args: argparse.Namespace) -> int:
+    from dyncrb.constellation_study import constellation_summary, run_constellation_study
+
+    t0 = time.perf_counter()
+    sc = _load_scenario(args)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    res = run_constellation_study(sc, orbits=args.orbits, duration_s=args.duration_s,
+                                  step_s=args.step_s, q_values=tuple(args.q),
+                                  joint=not args.no_joint, progress=not args.quiet)
+    summary = constellation_summary(res, sc)
+    summary["runtime_s"] = time.perf_counter() - t0
+    _write_json(out / "summary.json", summary)
+    if not args.no_figures:
+        from dyncrb.plotting import render_constellation_figures
+
+        summary["figures"] = [p.name for p in render_constellation_figures(res, out)]
+        summary["runtime_with_figures_s"] = time.perf_counter() - t0
+        _write_json(out / "summary.json", summary)
+    print(format_constellation_summary(summary))
+    print(f"wrote {out / 'summary.json'} ({summary['runtime_s']:.1f} s)")
+    return 0
+
+
+def format_constellation_summary(s: dict) -> str:
+    """The shells found and the bounds table (mean over satellites at the last epoch)."""
+    lines = [(f"{s['n_satellites']} satellites, {len(s['shells'])} shells, "
+              f"{s['unassigned']} in no shell, {s['links_per_epoch']:.0f} links per epoch")]
+    lines.append("  shell  inc [deg]  alt [km]  planes  sats/plane  assigned  F")
+    for k, sh in enumerate(s["shells"]):
+        lines.append(f"  {k:5d}  {sh['inclination_deg']:9.2f}  {sh['altitude_km']:8.1f}  "
+                     f"{sh['n_planes']:6d}  {sh['sats_per_plane']:10g}  {sh['n_assigned']:8d}  "
+                     f"{sh['phasing_F']}")
+    rows = [("instantaneous (paper)", s["instantaneous"]["anchored"],
+             s["instantaneous"]["anchorless"])]
+    rows += [(f"per-satellite PCRB, q = {q}", v["anchored"], v["anchorless"])
+             for q, v in s["per_satellite_pcrb"].items()]
+    if s.get("joint_pcrb_q0"):
+        j = s["joint_pcrb_q0"]
+        rows.append(("joint PCRB, q = 0 (anchorless: relative)", j["anchored"],
+                     j["anchorless_relative"]))
+    lines.append(f"  {'mean over satellites, last epoch [m]':42s} {'anchored':>10s} "
+                 f"{'anchorless':>11s}")
+    for label, a, b in rows:
+        cells = ["n/a" if v["mean_m"] is None else f"{v['mean_m']:.3f}" for v in (a, b)]
+        lines.append(f"  {label:42s} {cells[0]:>10s} {cells[1]:>11s}")
+    if s.get("sgp4_vs_j2_max_km") is not None:
+        lines.append(f"  SGP4 vs two-body + J2 over the span: max {s['sgp4_vs_j2_max_km']:.2f} km")
+    return "\n".join(lines)
+
+
 def _cmd_study(args: argparse.Namespace) -> int:
+    if args.study == "constellation":
+        return _cmd_study_constellation(args)
     if args.study == "estimators":
         from dyncrb.estimator_study import format_study, run_estimator_study
 
@@ -322,26 +450,52 @@ def format_montecarlo_summary(s: dict) -> str:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from dyncrb._progress import Stages
     from dyncrb.io import FORMATS, write_trajectory
-    from dyncrb.scenario import load_scenario
     from dyncrb.simulation import propagate_scenario
 
     if args.out.suffix.lower() not in FORMATS:
         raise ParameterError(
             f"--out {str(args.out)!r}: suffix must be one of {', '.join(FORMATS)}"
         )
-    sc = load_scenario(args.scenario)
+    sc = _load_scenario(args)
+    catalogue = sc.constellation_source.is_catalogue
+    if args.orbits is not None:
+        from dyncrb.constellation_study import mean_period_s
+
+        if args.orbits <= 0:
+            raise ParameterError(f"--orbits {args.orbits:g} must be > 0")
+        sc = sc.with_time(duration_s=max(sc.time.step_s, args.orbits * mean_period_s(sc)))
+    elif args.duration_s is not None:
+        sc = sc.with_time(duration_s=args.duration_s)
+    if args.frame == "teme" and not catalogue:
+        raise ParameterError("--frame teme needs catalogue satellites (--tle, --omm or a "
+                             "catalogue scenario): Walker states have no TEME elements")
     st = Stages(2, enabled=not args.quiet)
     model = args.model or sc.propagation.model
+    if args.frame == "teme":
+        model = "sgp4"
     init = "mean" if model == "analytic" else (args.init or sc.propagation.init)
-    with st.stage(f"propagating {sc.constellation.n_sats} satellites over {sc.t_s.size} "
-                  f"epochs ({model}, {init})"):
-        traj = propagate_scenario(sc, model=model, init=init)
+    const = sc.constellation
+    frame = ("TEME of date (SGP4's output frame)" if args.frame == "teme" else
+             "CIRS of the epoch, treated as inertial (dyncrb.propagation.frames)")
+    with st.stage(f"propagating {const.n_sats} satellites over {sc.t_s.size} "
+                  f"epochs ({model}{'' if catalogue else ', ' + init})"):
+        if args.frame == "teme":
+            from dyncrb.propagation.trajectory import Trajectory
+
+            r, v = const.teme_states(sc.t_s)
+            traj = Trajectory(t_s=sc.t_s, r_m=r, v_m_s=v)
+        else:
+            traj = propagate_scenario(sc, model=model, init=init)
     attrs = {"scenario": sc.name, "epoch": sc.time.epoch, "time_scale": sc.time.scale,
-             "model": model, "init": init,
-             "frame": "CIRS of the epoch, treated as inertial (dyncrb.propagation.frames)"}
+             "model": model, "frame": frame}
+    if catalogue:
+        attrs["catalogue"] = sc.constellation_source.path
+    else:
+        attrs["init"] = init
     with st.stage(f"writing {args.out}"):
-        write_trajectory(args.out, traj, sc.constellation.sat_ids, attrs=attrs,
-                         progress=not args.quiet)
+        write_trajectory(args.out, traj, const.sat_ids, attrs=attrs,
+                         progress=not args.quiet,
+                         names=list(const.names) if catalogue else None)
     return 0
 
 

@@ -2,7 +2,8 @@
 
 Columns / variables: ``time_s, sat_id, x_km, y_km, z_km, vx_km_s, vy_km_s, vz_km_s`` in the
 propagation frame (see :mod:`dyncrb.propagation.frames`), then the osculating elements
-``a_km, e, inc_deg, raan_deg, argp_deg, nu_deg, u_deg``.
+``a_km, e, inc_deg, raan_deg, argp_deg, nu_deg, u_deg``.  Catalogue satellites also carry
+their names (a ``name`` column after ``sat_id`` in CSV, a ``name`` array or variable otherwise).
 """
 
 from __future__ import annotations
@@ -37,12 +38,27 @@ def trajectory_table(traj: Trajectory, *, gm_m3_s2: float = GM_EARTH_M3_S2) -> n
 
 def write_trajectory(
     path: str | Path, traj: Trajectory, sat_ids: Sequence[str], *, attrs: dict | None = None,
-    progress: bool = False,
+    progress: bool = False, names: Sequence[str] | None = None,
 ) -> Path:
     """Write a trajectory to ``path``; the suffix picks the format (.csv, .npz or .nc).
 
     The file is written to ``path.partial`` and renamed when complete, so an interrupted run
     never leaves a truncated file under the final name.
+
+    Parameters
+    ----------
+    path : str or Path
+    traj : Trajectory
+        States [m, m/s]; written in km and km/s.
+    sat_ids : sequence of str
+        One id per satellite (``s01001`` for Walker shells, the catalogue number for a
+        catalogue satellite).
+    attrs : dict, optional
+        File attributes (scenario, epoch, frame, model ...).
+    progress : bool
+        Show a progress bar while writing CSV.
+    names : sequence of str, optional
+        Satellite names (catalogue sources), written beside the ids.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -52,15 +68,19 @@ def write_trajectory(
         )
     if len(sat_ids) != traj.n_sats:
         raise ParameterError(f"sat_ids has {len(sat_ids)} ids for {traj.n_sats} satellites")
+    if names is not None and len(names) != traj.n_sats:
+        raise ParameterError(f"names has {len(names)} entries for {traj.n_sats} satellites")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".partial")
     table = trajectory_table(traj)
     cols = STATE_COLUMNS + ELEMENT_COLUMNS
     ids = np.asarray(sat_ids)
     if suffix == ".npz":
+        extra = {} if names is None else {"name": np.asarray(names)}
         with tmp.open("wb") as fh:
             np.savez_compressed(fh, t_s=traj.t_s, sat_id=ids, columns=np.asarray(cols),
-                                data=table, **{k: str(v) for k, v in (attrs or {}).items()})
+                                data=table, **extra,
+                                **{k: str(v) for k, v in (attrs or {}).items()})
     elif suffix == ".nc":
         from scipy.io import netcdf_file
 
@@ -74,36 +94,49 @@ def write_trajectory(
             v.units = "s since epoch"
             sid = nc.createVariable("sat_id", "c", ("sat", "id_len"))
             sid[:] = np.array([list(s.ljust(width)) for s in sat_ids], dtype="S1")
+            if names is not None:
+                nw = max(1, max(len(s) for s in names))
+                nc.createDimension("name_len", nw)
+                nv = nc.createVariable("name", "c", ("sat", "name_len"))
+                nv[:] = np.array([list(s.encode("ascii", "replace").decode().ljust(nw))
+                                  for s in names], dtype="S1")
             for k, name in enumerate(cols):
                 var = nc.createVariable(name, "d", ("time", "sat"))
                 var[:] = table[:, :, k]
             for k, val in (attrs or {}).items():
                 setattr(nc, k, str(val))
     else:
-        _write_csv(tmp, traj, ids, table, cols, progress=progress)
+        _write_csv(tmp, traj, ids, table, cols, progress=progress, names=names)
     os.replace(tmp, path)
     return path
 
 
 def _write_csv(tmp: Path, traj: Trajectory, ids: np.ndarray, table: np.ndarray,
-               cols: tuple[str, ...], *, progress: bool) -> None:
+               cols: tuple[str, ...], *, progress: bool,
+               names: Sequence[str] | None = None) -> None:
     fmt = ["%.10g"] * len(cols)
     fmt[0:3] = ["%.6f"] * 3
     fmt[3:6] = ["%.9f"] * 3
-    row_fmt = "%.1f,%s," + ",".join(fmt) + "\n"
+    lead = 2 if names is None else 3
+    row_fmt = "%.1f," + "%s," * (lead - 1) + ",".join(fmt) + "\n"
+    head = "time_s,sat_id," if names is None else "time_s,sat_id,name,"
+    if names is not None:  # a name never holds the separator
+        names = [str(n).replace(",", " ") for n in names]
     it = range(traj.n_times)
     if progress:
         from tqdm import tqdm
 
         it = tqdm(it, desc="writing CSV", unit="epoch", leave=False)
     with tmp.open("w", encoding="utf-8", newline="") as fh:
-        fh.write("time_s,sat_id," + ",".join(cols) + "\n")
+        fh.write(head + ",".join(cols) + "\n")
         for k in it:  # one vectorised block of n_sats rows per epoch
             t = np.full(traj.n_sats, traj.t_s[k])
-            block = np.empty((traj.n_sats, len(cols) + 2), dtype=object)
+            block = np.empty((traj.n_sats, len(cols) + lead), dtype=object)
             block[:, 0] = t
             block[:, 1] = ids
-            block[:, 2:] = table[k]
+            if names is not None:
+                block[:, 2] = names
+            block[:, lead:] = table[k]
             fh.write("".join(row_fmt % tuple(r) for r in block))
 
 

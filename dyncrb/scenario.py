@@ -1,6 +1,7 @@
 """Scenario files: TOML in human units, validated into frozen dataclasses in SI units.
 
-A scenario describes the constellation (one or more Walker shells), the epoch and time grid,
+A scenario describes the constellation (Walker shells, or a TLE / OMM catalogue whose shells,
+planes and slots are identified automatically), the epoch and time grid,
 the propagation model, the link constraints, the measurement parameters and the ground-station
 list with its elevation mask.  ``models/starlink_phase1.toml`` is the built-in default; see it
 for every key.  Unknown keys, wrong types and out-of-range values raise
@@ -29,9 +30,10 @@ from dyncrb.topology.links import LinkConstraints
 from dyncrb.topology.visibility import GROUND_VISIBILITY_MODES
 
 DEFAULT_SCENARIO = "starlink_phase1.toml"
-MODELS = ("numerical", "analytic")
+MODELS = ("numerical", "analytic", "sgp4")
 INITS = ("osculating", "mean")
-TOPOLOGIES = ("plus_grid",)
+TOPOLOGIES = ("plus_grid", "nearest")
+SOURCES = ("walker", "tle", "omm")
 CONVENTIONS = ("total", "per_axis")
 
 
@@ -87,8 +89,42 @@ class TimeGrid:
 
 
 @dataclass(frozen=True, slots=True)
+class ConstellationSource:
+    """Where a scenario's satellites come from.
+
+    Attributes
+    ----------
+    kind : {"walker", "tle", "omm"}
+        ``walker``: the ``[[shells]]`` tables; ``tle`` / ``omm``: a catalogue file read with
+        python ``sgp4`` (:mod:`dyncrb.constellation.catalogue`), its shells, planes and slots
+        found by :func:`dyncrb.constellation.identify.identify_shells`.
+    path : str
+        Catalogue file (absolute after loading); empty for ``walker``.
+    drop_unassigned : bool
+        Drop the catalogue satellites that belong to no shell (orbit raising, lowered,
+        de-orbiting, too few for a plane).  By default they are kept, with line-of-sight links
+        to their nearest neighbours only (:func:`dyncrb.topology.links.nearest_visible_links`).
+    """
+
+    kind: str = "walker"
+    path: str = ""
+    drop_unassigned: bool = False
+
+    @property
+    def is_catalogue(self) -> bool:
+        """Whether the satellites come from a TLE / OMM file."""
+        return self.kind != "walker"
+
+
+@dataclass(frozen=True, slots=True)
 class PropagationConfig:
-    """Propagation model (``numerical`` | ``analytic``), initialisation and tolerance."""
+    """Propagation model, initialisation and tolerance.
+
+    ``model``: ``numerical`` (two-body + J2, DOP853, with STMs), ``analytic`` (secular J2) or,
+    for catalogue sources only, ``sgp4`` (the truth is SGP4 itself, converted from TEME to the
+    propagation frame; bounds and filters still use the two-body + J2 model and its STMs
+    from the SGP4 state at the epoch).
+    """
 
     model: str = "numerical"
     init: str = "osculating"
@@ -145,10 +181,19 @@ class Scenario:
     ground: GroundConfig
     source: str = ""
     raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    constellation_source: ConstellationSource = field(default_factory=ConstellationSource)
 
     @property
-    def constellation(self) -> Constellation:
-        """The constellation of all shells."""
+    def constellation(self) -> Any:
+        """The satellites: a Walker :class:`~dyncrb.constellation.walker.Constellation`, or
+        for a catalogue source a
+        :class:`~dyncrb.constellation.real.CatalogueConstellation` (read once and cached)."""
+        if self.constellation_source.is_catalogue:
+            from dyncrb.constellation.real import catalogue_constellation
+
+            src = self.constellation_source
+            return catalogue_constellation(src.path, src.kind, self.time.epoch,
+                                           drop_unassigned=src.drop_unassigned)
         return Constellation(self.shells)
 
     @property
@@ -276,25 +321,56 @@ def scenario_from_dict(data: dict[str, Any], base_dir: Path | None = None,
     description = meta.get("description", str, "")
     meta.finish()
 
+    src = _constellation_source(top, base_dir)
     tt = _Table(top.get("time", dict), "[time]")
-    epoch = tt.get("epoch", str)
     scale = tt.choice("scale", ("utc", "tt", "tai", "tdb", "ut1"), "utc")
+    if src.is_catalogue and "epoch" not in tt.data:
+        # the latest element epoch of the catalogue, rounded down to the minute
+        from dyncrb.constellation.real import catalogue_default_epoch
+
+        epoch = catalogue_default_epoch(src.path, src.kind)
+        scale = "utc"
+        tt.used.add("epoch")
+    else:
+        epoch = tt.get("epoch", str)
     step = check_range("[time].step_s", tt.get("step_s", float), low=0.0,
                        low_inclusive=False, unit="s")
-    duration = check_range("[time].duration_s", tt.get("duration_s", float), low=step,
-                           high=400 * 86400.0, unit="s")
+    if "duration_s" in tt.data or not src.is_catalogue:
+        if "orbits" in tt.data:
+            raise ParameterError("[time] has both duration_s and orbits; give one")
+        duration = check_range("[time].duration_s", tt.get("duration_s", float), low=step,
+                               high=400 * 86400.0, unit="s")
+    else:
+        orbits = check_range("[time].orbits", tt.get("orbits", float, 1.0), low=0.0,
+                             low_inclusive=False, high=6000.0)
+        from dyncrb.constellation.real import catalogue_mean_period_s
+
+        duration = max(step, orbits * catalogue_mean_period_s(src.path, src.kind, epoch,
+                                                              scale))
     tt.finish()
     time = TimeGrid(epoch=epoch, scale=scale, duration_s=duration, step_s=step)
     time.astropy_epoch()  # validates the epoch now, with a clear error
 
-    shells_raw = top.get("shells", list)
-    if not shells_raw:
-        raise ParameterError("[[shells]] is empty; define at least one shell")
-    shells = tuple(_shell(s, f"[shells][{k}]") for k, s in enumerate(shells_raw))
+    if src.is_catalogue:
+        if "shells" in top.data:
+            raise ParameterError(f"[[shells]] and [constellation] source = {src.kind!r} "
+                                 "exclude each other; remove one")
+        shells: tuple[WalkerShell, ...] = ()
+    else:
+        shells_raw = top.get("shells", list)
+        if not shells_raw:
+            raise ParameterError("[[shells]] is empty; define at least one shell")
+        shells = tuple(_shell(s, f"[shells][{k}]") for k, s in enumerate(shells_raw))
+    top.used.update({"shells", "constellation"})
 
     pt = _Table(top.get("propagation", dict, {}), "[propagation]", required=False)
+    model = pt.choice("model", MODELS, "numerical")
+    if model == "sgp4" and not src.is_catalogue:
+        raise ParameterError("[propagation].model = 'sgp4' needs a catalogue source "
+                             "([constellation] source = 'tle' or 'omm'); Walker shells have "
+                             "no SGP4 elements")
     prop = PropagationConfig(
-        model=pt.choice("model", MODELS, "numerical"),
+        model=model,
         init=pt.choice("init", INITS, "osculating"),
         rtol=check_range("[propagation].rtol", pt.get("rtol", float, 1e-11), low=1e-14,
                          high=1e-3),
@@ -304,8 +380,10 @@ def scenario_from_dict(data: dict[str, Any], base_dir: Path | None = None,
     lt = _Table(top.get("links", dict, {}), "[links]", required=False)
     topology = lt.choice("topology", TOPOLOGIES, "plus_grid")
     heads = check_int("[links].max_heads", lt.get("max_heads", int, 4), low=0, high=64)
+    # below every shell (a catalogue's altitudes are checked when it is loaded)
+    lowest_km = min(sh.altitude_m for sh in shells) / 1e3 if shells else 1e6
     graze = check_range("[links].grazing_height_km", lt.get("grazing_height_km", float, 80.0),
-                        low=0.0, high=min(sh.altitude_m for sh in shells) / 1e3, unit="km")
+                        low=0.0, high=lowest_km, unit="km")
     max_range = check_range("[links].max_range_km", lt.get("max_range_km", float, math.inf),
                             low=0.0, low_inclusive=False, high=math.inf, unit="km")
     re_km = check_range("[links].earth_radius_km", lt.get("earth_radius_km", float, 6378.137),
@@ -361,7 +439,113 @@ def scenario_from_dict(data: dict[str, Any], base_dir: Path | None = None,
     top.finish()
     return Scenario(name=name, description=description, time=time, shells=shells,
                     propagation=prop, topology=topology, links=links, measurement=meas,
-                    ground=ground, source=source, raw=data)
+                    ground=ground, source=source, raw=data, constellation_source=src)
+
+
+def _constellation_source(top: _Table, base_dir: Path) -> ConstellationSource:
+    """The ``[constellation]`` table (absent: Walker shells from ``[[shells]]``)."""
+    ct = _Table(top.data.get("constellation", {}), "[constellation]", required=False)
+    kind = ct.choice("source", SOURCES, "walker")
+    file = ct.get("file", str, "")
+    drop = ct.get("drop_unassigned", bool, False)
+    ct.finish()
+    if kind == "walker":
+        if file:
+            raise ParameterError("[constellation].file is only for source = 'tle' or 'omm'; "
+                                 "Walker shells are given as [[shells]]")
+        return ConstellationSource()
+    if not file:
+        raise ParameterError(f"[constellation].file is missing (required with source = "
+                             f"{kind!r}): the {kind.upper()} catalogue file")
+    return ConstellationSource(kind=kind, path=str(resolve_data_path(file, base_dir)),
+                               drop_unassigned=drop)
+
+
+def resolve_data_path(file: str | Path, base_dir: Path | None = None) -> Path:
+    """A data file named in a scenario: absolute, relative to ``base_dir`` (the scenario's
+    folder), or the name of a file shipped in ``models/`` (e.g. ``starlink_2026-01.tle``)."""
+    p = Path(file)
+    if p.is_absolute():
+        return p
+    base = Path.cwd() if base_dir is None else base_dir
+    if (base / p).exists() or p.parent != Path():
+        return base / p
+    shipped = models_dir() / p
+    return shipped if shipped.exists() else base / p
+
+
+def catalogue_scenario(
+    path: str | Path,
+    kind: str | None = None,
+    *,
+    epoch: str | None = None,
+    base: Scenario | None = None,
+    drop_unassigned: bool = False,
+) -> Scenario:
+    """A scenario on a TLE / OMM catalogue with another scenario's other settings.
+
+    The time step, links, measurement and ground stations come from ``base`` (default: the
+    built-in Starlink scenario); its Walker shells are replaced by the catalogue, the epoch by
+    ``epoch`` (default: the latest element epoch rounded down to the minute) and the span by
+    one orbit at the catalogue's mean semi-major axis.  This is what the CLI's ``--tle FILE``
+    and ``--omm FILE`` load.
+
+    Parameters
+    ----------
+    path : str or Path
+        The catalogue file.
+    kind : {"tle", "omm"}, optional
+        Format; by default from the suffix (``.tle`` / ``.txt`` / ``.3le``: TLE, ``.csv`` /
+        ``.xml`` / ``.json``: OMM).
+    epoch : str, optional
+        ISO-8601 UTC epoch of the initial states.
+    base : Scenario, optional
+    drop_unassigned : bool
+        See :class:`ConstellationSource`.
+    """
+    p = Path(path)
+    if kind is None:
+        kind = catalogue_format(p)
+    elif kind not in SOURCES[1:]:
+        raise ParameterError(f"catalogue format {kind!r} is not one of 'tle', 'omm'")
+    base = load_scenario(None) if base is None else base
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.raw.items()}
+    data.pop("shells", None)
+    data["constellation"] = {"source": kind, "file": str(p.resolve()),
+                             "drop_unassigned": bool(drop_unassigned)}
+    t = data.setdefault("time", {})
+    for key in ("epoch", "duration_s", "orbits"):
+        t.pop(key, None)
+    if epoch is not None:
+        t["epoch"] = epoch
+        t["scale"] = "utc"
+    t["orbits"] = 1.0
+    meta = data.setdefault("scenario", {})
+    meta["name"] = p.stem
+    meta["description"] = f"{kind.upper()} catalogue {p.name}, other settings of {base.name}"
+    base_dir = Path(base.source).resolve().parent if base.source else models_dir()
+    return scenario_from_dict(data, base_dir=base_dir, source=str(p))
+
+
+def catalogue_format(path: str | Path) -> str:
+    """``"tle"`` or ``"omm"`` from a catalogue file's suffix (ParameterError otherwise)."""
+    suffix = Path(path).suffix.lower()
+    if suffix in (".tle", ".txt", ".3le", ".2le"):
+        return "tle"
+    if suffix in (".csv", ".xml", ".json"):
+        return "omm"
+    raise ParameterError(f"catalogue file {str(path)!r}: suffix {suffix!r} tells neither TLE "
+                         "(.tle, .txt, .3le, .2le) nor OMM (.csv, .xml, .json); name the format")
+
+
+def with_epoch(scenario: Scenario, epoch: str) -> Scenario:
+    """The scenario re-validated with another ``[time].epoch`` (ISO-8601, UTC)."""
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in scenario.raw.items()}
+    t = data.setdefault("time", {})
+    t["epoch"] = epoch
+    t["scale"] = "utc"
+    base_dir = Path(scenario.source).resolve().parent if scenario.source else models_dir()
+    return scenario_from_dict(data, base_dir=base_dir, source=scenario.source)
 
 
 def builtin_scenarios() -> list[str]:
@@ -394,14 +578,20 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
 
 
 __all__ = [
+    "SOURCES",
+    "ConstellationSource",
     "GroundConfig",
     "MeasurementConfig",
     "PropagationConfig",
     "Scenario",
     "TimeGrid",
     "builtin_scenarios",
+    "catalogue_format",
+    "catalogue_scenario",
     "default_scenario_path",
     "load_scenario",
     "models_dir",
+    "resolve_data_path",
     "scenario_from_dict",
+    "with_epoch",
 ]

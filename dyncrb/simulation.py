@@ -25,6 +25,19 @@ from dyncrb.topology.links import link_mask, plus_grid_links
 from dyncrb.topology.visibility import ground_visibility, max_ground_range_m
 
 
+def initial_scenario_states(scenario: Scenario, init: str | None = None
+                            ) -> tuple[FloatArray, FloatArray]:
+    """Initial positions [m] and velocities [m/s] of every satellite, shape (n_sats, 3) each.
+
+    Walker shells: the scenario's initialisation (``osculating`` circular states or ``mean``
+    elements); a catalogue: SGP4 at the epoch, converted from TEME to the propagation frame.
+    """
+    const = scenario.constellation
+    if scenario.constellation_source.is_catalogue:
+        return const.initial_states()
+    return initial_states(const, scenario.propagation.init if init is None else init)
+
+
 def propagate_scenario(
     scenario: Scenario, *, model: str | None = None, init: str | None = None
 ) -> Trajectory:
@@ -33,23 +46,34 @@ def propagate_scenario(
     Parameters
     ----------
     scenario : Scenario
-    model : {"numerical", "analytic"}, optional
-        Overrides ``scenario.propagation.model``.
+    model : {"numerical", "analytic", "sgp4"}, optional
+        Overrides ``scenario.propagation.model``.  ``sgp4`` (catalogue sources only) is SGP4
+        itself in the propagation frame; ``analytic`` is for Walker shells only.
     init : {"osculating", "mean"}, optional
-        Overrides ``scenario.propagation.init`` (numerical model only; the analytic model
-        propagates the nominal mean elements).
+        Overrides ``scenario.propagation.init`` (numerical model of Walker shells only; the
+        analytic model propagates the nominal mean elements).
     """
     model = scenario.propagation.model if model is None else model
     init = scenario.propagation.init if init is None else init
     const = scenario.constellation
     t = scenario.t_s
+    catalogue = scenario.constellation_source.is_catalogue
     if model == "numerical":
-        r0, v0 = initial_states(const, init)
+        r0, v0 = initial_scenario_states(scenario, init)
         return propagate_numerical(r0, v0, t, rtol=scenario.propagation.rtol)
+    if model == "sgp4":
+        if not catalogue:
+            raise ParameterError("model = 'sgp4' needs catalogue satellites (a TLE or OMM "
+                                 "source); Walker shells have no SGP4 elements")
+        r, v = const.sgp4_states(t)
+        return Trajectory(t_s=t, r_m=r, v_m_s=v)
     if model == "analytic":
+        if catalogue:
+            raise ParameterError("model = 'analytic' propagates nominal Walker elements; for "
+                                 "catalogue satellites use 'numerical' or 'sgp4'")
         el = const.mean_elements()
         return propagate_secular(el["a_m"], el["inc_rad"], el["raan_rad"], el["u_rad"], t)
-    raise ParameterError(f"model = {model!r} is not one of 'numerical', 'analytic'")
+    raise ParameterError(f"model = {model!r} is not one of 'numerical', 'analytic', 'sgp4'")
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,4 +145,5 @@ def scenario_geometry(scenario: Scenario, trajectory: Trajectory) -> Geometry:
                     r_gs_m=r_gs, up_gs=up, gs_visible=vis)
 
 
-__all__ = ["Geometry", "candidate_links", "propagate_scenario", "scenario_geometry"]
+__all__ = ["Geometry", "candidate_links", "initial_scenario_states", "propagate_scenario",
+           "scenario_geometry"]

@@ -79,6 +79,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -172,6 +173,24 @@ class ShellFit:
         """Planes with at least one assigned satellite."""
         return sum(1 for c in self.plane_counts if c > 0)
 
+    @property
+    def median_plane_population(self) -> float:
+        """Median number of assigned satellites over the occupied planes."""
+        occ = [c for c in self.plane_counts if c > 0]
+        return float(np.median(occ)) if occ else 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: ``inclination_deg``, ``altitude_km``, ``n_planes``,
+        ``sats_per_plane`` (the median plane population), ``slots_per_plane`` (Walker ``S``),
+        ``n_assigned``, ``phasing_F``, ``phasing_coherence``, ``fill_fraction``,
+        ``n_planes_occupied``, ``raan_grid``."""
+        return {"inclination_deg": self.inclination_deg, "altitude_km": self.altitude_km,
+                "n_planes": self.n_planes, "sats_per_plane": self.median_plane_population,
+                "slots_per_plane": self.sats_per_plane, "n_assigned": self.n_assigned,
+                "phasing_F": self.phasing_F, "phasing_coherence": self.phasing_coherence,
+                "fill_fraction": self.fill_fraction,
+                "n_planes_occupied": self.n_planes_occupied, "raan_grid": self.raan_grid}
+
     def walker(self, name: str = "shell") -> WalkerShell:
         """The nominal Walker shell of this fit (altitude above the WGS84 equatorial radius)."""
         return WalkerShell(
@@ -222,6 +241,19 @@ class ShellAssignment:
     def n_unassigned(self) -> int:
         """Number of satellites without a shell, plane and slot."""
         return int(np.count_nonzero(self.shell < 0))
+
+    def subset(self, indices: IntArray) -> ShellAssignment:
+        """The assignment of the satellites ``indices`` (in that order; e.g. a reordering, or
+        the assigned satellites only).  The shell fits are kept as they are, so only
+        unassigned satellites may be left out without making ``n_assigned`` stale."""
+        idx = np.asarray(indices, dtype=np.int64)
+        left = np.setdiff1d(np.flatnonzero(self.shell >= 0), idx)
+        if left.size:
+            raise ParameterError(f"subset leaves out {left.size} assigned satellite(s); only "
+                                 "unassigned ones may be dropped")
+        return ShellAssignment(shell=self.shell[idx], plane=self.plane[idx],
+                               slot=self.slot[idx], reason=self.reason[idx],
+                               slot_residual=self.slot_residual[idx], shells=self.shells)
 
     def reason_counts(self) -> dict[str, int]:
         """Number of unassigned satellites per :class:`Unassigned` reason (non-zero only)."""

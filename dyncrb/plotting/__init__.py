@@ -7,6 +7,12 @@ inputs are SI (m, s, rad) and converted to display units (km, deg) at drawing ti
 
 from __future__ import annotations
 
+from dyncrb.plotting.constellation import (
+    plot_bound_map,
+    plot_bounds_per_shell,
+    plot_shells_raan_u,
+    render_constellation_figures,
+)
 from dyncrb.plotting.dynamic import (
     plot_bounds_vs_time,
     plot_eigen_spectrum,
@@ -24,6 +30,8 @@ from dyncrb.plotting.paper import (
 )
 
 __all__ = [
+    "plot_bound_map",
+    "plot_bounds_per_shell",
     "plot_bounds_vs_time",
     "plot_eigen_spectrum",
     "plot_ground_track",
@@ -32,7 +40,9 @@ __all__ = [
     "plot_rcrb_boxplots",
     "plot_rcrb_time",
     "plot_rcrb_vs_longitude",
+    "plot_shells_raan_u",
     "plot_station_map",
+    "render_constellation_figures",
     "render_paper_figures",
     "render_static_vs_dynamic_figures",
 ]

@@ -1,0 +1,301 @@
+"""The bounds on a whole, real constellation: ``dyncrb study constellation``.
+
+:func:`run_constellation_study` takes any scenario (Walker shells, or a TLE / OMM catalogue
+whose shells, planes and slots are found automatically) and computes over its span:
+
+* the paper's instantaneous per-satellite bound (neighbours known), anchored and anchorless;
+* the per-satellite PCRB (two-body + J2) for every process-noise intensity ``q``;
+* the exact joint PCRB with Q = 0 of every shell, anchored (absolute) and anchorless (relative:
+  the error component orthogonal to each shell's unobservable rotation about the Earth's axis),
+  by :func:`dyncrb.bounds.graph.joint_pcrb_graph` -- shells are joined by no link, so the
+  joint information is block diagonal over shells and each shell is its own gauge;
+* for a catalogue, the difference between SGP4 and the two-body + J2 model started from the
+  same state (the model mismatch an on-board filter would face).
+
+Statistics over satellites are the **mean, median and maximum over satellites of
+sqrt(tr P_pos)** at the last epoch (not ``sqrt(mean tr P_pos)``, which is larger); the
+instantaneous bound also gets its mean over all epochs and satellites.
+
+Links.  Inside a shell: +grid from the identified planes and slots
+(:func:`dyncrb.topology.links.plus_grid_links_from_assignment`).  Satellites in no shell are
+kept (unless dropped) with links to their nearest visible neighbours *among themselves*
+(:func:`dyncrb.topology.links.nearest_visible_links`): every shell satellite's four heads are
+taken by the +grid.  ``[links] topology = "nearest"`` links every satellite to its nearest
+visible neighbours instead, across shells.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dyncrb._progress import Stages
+from dyncrb._typing import FloatArray, IntArray
+from dyncrb._validation import ParameterError, check_range
+from dyncrb.constants import GM_EARTH_M3_S2
+from dyncrb.scenario import Scenario
+
+CASES = ("anchored", "anchorless")
+STATISTIC = ("mean, median and max over satellites of sqrt(tr P_pos) [m] at the last epoch; "
+             "n_singular: satellites whose bound is infinite there")
+
+
+@dataclass
+class ConstellationStudy:
+    """Results of :func:`run_constellation_study` (bounds [m], shape (n_times, n_sats)).
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (n_times,)
+    sat_ids, names : list of str
+    shell : ndarray of int, shape (n_sats,)
+        Shell of every satellite (``-1``: in no shell).
+    shells : list of dict
+        The shells found (or given): inclination, altitude, planes, satellites per plane ...
+    instantaneous, joint_q0 : dict of case -> ndarray
+    per_satellite : dict of q -> dict of case -> ndarray
+    links_per_epoch : ndarray, shape (n_times,)
+        Active inter-satellite links.
+    raan_deg, u_deg : ndarray, shape (n_sats,)
+        RAAN and argument of latitude at the epoch (osculating, propagation frame).
+    lat_deg, lon_deg : ndarray, shape (n_sats,)
+        Sub-satellite points at the last epoch.
+    sgp4_vs_j2_km : ndarray, shape (n_times,), optional
+        Largest position difference over satellites between SGP4 and two-body + J2.
+    info : dict
+    """
+
+    t_s: FloatArray
+    sat_ids: list[str]
+    names: list[str]
+    shell: IntArray
+    shells: list[dict[str, Any]]
+    instantaneous: dict[str, FloatArray]
+    per_satellite: dict[float, dict[str, FloatArray]]
+    joint_q0: dict[str, FloatArray] | None
+    links_per_epoch: FloatArray
+    raan_deg: FloatArray
+    u_deg: FloatArray
+    lat_deg: FloatArray
+    lon_deg: FloatArray
+    sgp4_vs_j2_km: FloatArray | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def _walker_shell_index(const: Any) -> IntArray:
+    return np.repeat(np.arange(len(const.shells)), [sh.n_sats for sh in const.shells])
+
+
+def _shell_table(const: Any) -> list[dict[str, Any]]:
+    if getattr(const, "kind", "") == "catalogue":
+        return [f.to_dict() for f in const.shell_fits]
+    out = []
+    for k, sh in enumerate(const.shells):
+        out.append({"name": sh.name, "inclination_deg": math.degrees(sh.inclination_rad),
+                    "altitude_km": sh.altitude_m / 1e3, "n_planes": sh.n_planes,
+                    "sats_per_plane": sh.sats_per_plane, "n_assigned": sh.n_sats,
+                    "phasing_F": sh.phasing, "index": k})
+    return out
+
+
+def mean_period_s(scenario: Scenario) -> float:
+    """Period [s] at the mean semi-major axis of the scenario's shells."""
+    const = scenario.constellation
+    if getattr(const, "kind", "") == "catalogue":
+        return float(const.mean_period_s())
+    a = np.concatenate([np.full(sh.n_sats, sh.semi_major_axis_m) for sh in const.shells])
+    return 2.0 * math.pi * math.sqrt(float(np.mean(a)) ** 3 / GM_EARTH_M3_S2)
+
+
+def run_constellation_study(
+    scenario: Scenario,
+    *,
+    orbits: float | None = None,
+    duration_s: float | None = None,
+    step_s: float | None = None,
+    q_values: tuple[float, ...] = (0.0, 1e-8),
+    joint: bool = True,
+    progress: bool = True,
+) -> ConstellationStudy:
+    """Run the constellation study (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Walker or catalogue scenario.
+    orbits : float, optional
+        Span in periods of the mean semi-major axis (default: the scenario's span).
+    duration_s : float, optional
+        Span [s], instead of ``orbits``.
+    step_s : float, optional
+        Time step [s] (default: the scenario's).
+    q_values : tuple of float
+        White-acceleration intensities [m^2/s^3] of the per-satellite PCRB.
+    joint : bool
+        Compute the exact joint Q = 0 bound of every shell.
+    progress : bool
+        Print progress to stderr.
+    """
+    from dyncrb.bounds.crb import crb_neighbours_known
+    from dyncrb.bounds.dynamic import per_satellite_pcrb
+    from dyncrb.bounds.joint import step_transition_matrices
+    from dyncrb.bounds.pcrb import white_acceleration_factor
+    from dyncrb.propagation.elements import rv_to_elements
+    from dyncrb.propagation.frames import inertial_to_geodetic
+    from dyncrb.propagation.j2 import propagate_numerical
+    from dyncrb.propagation.trajectory import Trajectory
+    from dyncrb.simulation import initial_scenario_states, range_model, scenario_links
+
+    t_start = time.perf_counter()
+    if orbits is not None and duration_s is not None:
+        raise ParameterError("give --orbits or --duration-s, not both")
+    for q in q_values:
+        check_range("q_m2_s3", q, low=0.0, high=1.0, unit="m^2/s^3")
+    sc = scenario if step_s is None else scenario.with_time(step_s=step_s)
+    if orbits is not None:
+        check_range("orbits", orbits, low=0.0, low_inclusive=False, high=100.0)
+        sc = sc.with_time(duration_s=max(sc.time.step_s, orbits * mean_period_s(sc)))
+    elif duration_s is not None:
+        sc = sc.with_time(duration_s=duration_s)
+    const = sc.constellation
+    catalogue = getattr(const, "kind", "") == "catalogue"
+    t = sc.t_s
+    st = Stages(7 if joint else 6, enabled=progress)
+    timings: dict[str, float] = {}
+
+    with st.stage(f"propagating {const.n_sats} satellites with STMs over {t.size} epochs "
+                  "(two-body + J2)"):
+        r0, v0 = initial_scenario_states(sc)
+        traj = propagate_numerical(r0, v0, t, rtol=sc.propagation.rtol, with_stm=True)
+        Phi = step_transition_matrices(traj.stm)
+        # the step STMs are all that is needed from here (1.5 GB less for 9341 satellites)
+        traj = Trajectory(t_s=traj.t_s, r_m=traj.r_m, v_m_s=traj.v_m_s)
+    sgp4_diff = None
+    if catalogue:
+        with st.stage("SGP4 over the span, difference to two-body + J2"):
+            r_sgp4, _ = const.sgp4_states(t)
+            sgp4_diff = np.max(np.linalg.norm(r_sgp4 - traj.r_m, axis=-1), axis=1) / 1e3
+            del r_sgp4
+    with st.stage("links, stations and instantaneous bounds"):
+        links = scenario_links(sc, const, traj.r_m[0])
+        model = range_model(sc, traj, links)
+        F = {"anchored": model.per_satellite_fim(traj.r_m),
+             "anchorless": model.without_stations().per_satellite_fim(traj.r_m)}
+        conv = sc.measurement.rcrb_convention
+        inst = {k: crb_neighbours_known(v).rcrb_m(conv) for k, v in F.items()}
+    with st.stage(f"per-satellite PCRB for q = {', '.join(f'{q:g}' for q in q_values)}"):
+        t0 = time.perf_counter()
+        per_sat = {}
+        for q in q_values:
+            G = white_acceleration_factor(sc.time.step_s, q) if q > 0 else None
+            per_sat[q] = {k: per_satellite_pcrb(t, Phi, F[k], G=G).position_rcrb_m()
+                          for k in CASES}
+        timings["per_satellite_pcrb_s"] = time.perf_counter() - t0
+    joint0 = None
+    if joint:
+        from dyncrb.bounds.graph import joint_pcrb_graph
+
+        with st.stage(f"exact joint PCRB, Q = 0, every shell ({t.size} epochs x 2)"):
+            joint0 = {}
+            for case, gauge in (("anchored", "none"), ("anchorless", "rotation_z")):
+                t0 = time.perf_counter()
+                m = model if case == "anchored" else model.without_stations()
+                D, L = m.information_blocks(traj.r_m)
+                jb = joint_pcrb_graph(t, traj.r_m, traj.v_m_s, Phi, links, D, L, gauge=gauge)
+                joint0[case] = jb.position_rcrb_m()
+                timings[f"joint_q0_{case}_s"] = time.perf_counter() - t0
+    with st.stage("geometry for the figures"):
+        el = rv_to_elements(traj.r_m[0], traj.v_m_s[0], GM_EARTH_M3_S2)
+        lat, lon = inertial_to_geodetic(traj.r_m[-1:], model.era_rad[-1:])
+        links_per_epoch = model.link_active.sum(axis=1).astype(float)
+    with st.stage("done"):
+        pass
+    if catalogue:
+        shell = np.asarray(const.shell)
+        names = list(const.names)
+    else:
+        shell = _walker_shell_index(const)
+        names = [""] * const.n_sats
+    info = {"n_sats": const.n_sats, "n_epochs": int(t.size), "step_s": sc.time.step_s,
+            "duration_s": sc.time.duration_s, "epoch": sc.time.epoch,
+            "orbit_period_s": mean_period_s(sc), "q_values_m2_s3": list(q_values),
+            "n_links_candidate": int(links.shape[0]), "timings_s": timings,
+            "stage_timings_s": st.timings_s, "runtime_s": time.perf_counter() - t_start,
+            "n_dropped": int(getattr(const, "n_dropped", 0))}
+    return ConstellationStudy(
+        t_s=t, sat_ids=list(const.sat_ids), names=names, shell=shell,
+        shells=_shell_table(const), instantaneous=inst, per_satellite=per_sat,
+        joint_q0=joint0, links_per_epoch=links_per_epoch,
+        raan_deg=np.degrees(el["raan_rad"]), u_deg=np.degrees(el["u_rad"]),
+        lat_deg=np.degrees(np.asarray(lat)[0]), lon_deg=np.degrees(np.asarray(lon)[0]),
+        sgp4_vs_j2_km=sgp4_diff, info=info)
+
+
+def _stats(last: FloatArray) -> dict[str, Any]:
+    fin = last[np.isfinite(last)]
+    if fin.size == 0:
+        return {"mean_m": None, "median_m": None, "max_m": None, "n_singular": int(last.size)}
+    return {"mean_m": float(fin.mean()), "median_m": float(np.median(fin)),
+            "max_m": float(fin.max()), "n_singular": int(last.size - fin.size)}
+
+
+def _by_shell(x: FloatArray, shell: IntArray, n_shells: int) -> dict[str, Any]:
+    """Overall and per-shell statistics of the last epoch of ``x`` (n_times, n_sats)."""
+    last = x[-1]
+    out = _stats(last)
+    out["per_shell"] = [_stats(last[shell == k]) for k in range(n_shells)]
+    if np.any(shell < 0):
+        out["unassigned"] = _stats(last[shell < 0])
+    return out
+
+
+def constellation_summary(res: ConstellationStudy, scenario: Scenario) -> dict[str, Any]:
+    """JSON summary of a :class:`ConstellationStudy` (keys documented in docs/)."""
+    n_sh = len(res.shells)
+    inst = {}
+    for k in CASES:
+        x = res.instantaneous[k]
+        fin = x[np.isfinite(x)]
+        d = _by_shell(x, res.shell, n_sh)
+        d["span_mean_m"] = float(fin.mean()) if fin.size else None
+        inst[k] = d
+    out: dict[str, Any] = {
+        "statistic": STATISTIC,
+        "n_satellites": len(res.sat_ids),
+        "shells": res.shells,
+        "unassigned": int(np.sum(res.shell < 0)),
+        "dropped": res.info.get("n_dropped", 0),
+        "links_per_epoch": float(np.mean(res.links_per_epoch)),
+        "instantaneous": inst,
+        "per_satellite_pcrb": {f"{q:g}": {k: _by_shell(v[k], res.shell, n_sh) for k in CASES}
+                               for q, v in res.per_satellite.items()},
+        "joint_pcrb_q0": None if res.joint_q0 is None else {
+            "anchored": _by_shell(res.joint_q0["anchored"], res.shell, n_sh),
+            "anchorless_relative": _by_shell(res.joint_q0["anchorless"], res.shell, n_sh)},
+        "sgp4_vs_j2_max_km": None if res.sgp4_vs_j2_km is None
+        else float(np.max(res.sgp4_vs_j2_km)),
+        "runtime_s": res.info["runtime_s"],
+        "info": res.info,
+        "scenario": scenario.to_dict(),
+    }
+    return _clean(out)
+
+
+def _clean(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, np.floating | np.integer):
+        return _clean(x.item())
+    return x
+
+
+__all__ = ["ConstellationStudy", "constellation_summary", "mean_period_s",
+           "run_constellation_study"]

@@ -1,5 +1,10 @@
 """Selected inversion of block-tridiagonal SPD matrices with a corner block (cyclic chains).
 
+Two classes: :class:`CyclicBlockTridiagonal` (blocks of one size, the plane-banded joint PCRB of
+one Walker shell) and :class:`BlockTridiagonal` (blocks of varying size, optional corner; the
+joint PCRB of any sparse link graph once it is ordered into levels, see
+:mod:`dyncrb.bounds.graph`).
+
 The joint information of a +grid Walker shell, ordered plane by plane, is block tridiagonal in
 the planes (in-plane links inside a block, cross-plane links between neighbouring planes) with
 one corner block from the seam between the last plane and the first.  This module factors such
@@ -16,10 +21,11 @@ B_{i-1}``; the diagonal blocks of ``T^{-1}`` follow from ``G_{N-2} = S_{N-2}^{-1
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import cho_factor, cho_solve, solve_triangular
 
 from dyncrb._typing import FloatArray
 
@@ -131,4 +137,180 @@ class CyclicBlockTridiagonal:
         return 0.5 * (G + np.swapaxes(G, -1, -2))
 
 
-__all__ = ["CyclicBlockTridiagonal", "NotPositiveDefiniteError"]
+def _chol_lower(A: FloatArray) -> FloatArray:
+    try:
+        return np.linalg.cholesky(0.5 * (A + A.T))
+    except np.linalg.LinAlgError:
+        raise NotPositiveDefiniteError("block is not positive definite") from None
+
+
+def _trsm(L: FloatArray, B: FloatArray, *, trans: bool = False) -> FloatArray:
+    """``L^{-1} B`` (``trans``: ``L^{-T} B``) for a lower-triangular ``L``."""
+    return solve_triangular(L, B, lower=True, trans=1 if trans else 0, check_finite=False)
+
+
+class BlockTridiagonal:
+    """Cholesky factor and selected inverse of a symmetric block-tridiagonal matrix.
+
+    Blocks may differ in size (the levels of a graph ordering), and an optional corner block
+    ``A_{0, N-1}`` closes the chain into a cycle (the seam of a ring of orbital planes).
+
+    Algorithm.  The chain ``T`` of blocks ``0 .. n-1`` (``n = N - 1`` when cyclic, else ``N``)
+    is factored as ``T = R R^T`` with ``R`` block lower bidiagonal: ``S_0 = A_0``,
+    ``S_i = L_i L_i^T``, ``V_i = L_i^{-1} A_{i,i+1}``, ``S_{i+1} = A_{i+1} - V_i^T V_i``.  The
+    diagonal blocks of ``T^{-1}`` follow from the block form of the Takahashi, Fagan & Chin
+    (1973) / Erisman & Tinney (1975) recursion -- the block-tridiagonal selected inversion of
+    Petersen et al. (2008) and Lin et al. (2011, SelInv) --
+    ``G_{n-1} = S_{n-1}^{-1}``, ``G_i = L_i^{-T} (I + V_i G_{i+1} V_i^T) L_i^{-1}``.
+    A cyclic matrix is treated as a chain bordered by its last block: with
+    ``Z = R^{-1} W`` (``W`` the border column: the corner and ``A_{N-2, N-1}``),
+    ``S_b = A_{N-1} - Z^T Z = L_b L_b^T`` and ``E = R^{-T} Z L_b^{-T}``,
+    ``(A^{-1})_{ii} = G_i + E_i E_i^T`` and ``(A^{-1})_{N-1, N-1} = S_b^{-1}``.
+
+    Cost ``O(sum_i b_i^3)`` flops (about ``9 b^3`` per block of size ``b``, plus ``7 b^2 k``
+    per block for a border of size ``k``) and ``O(sum_i b_i b_{i+1})`` memory (the factor).
+
+    Parameters
+    ----------
+    diag : sequence of ndarray, shapes (b_i, b_i)
+        Diagonal blocks ``A_ii`` (only their symmetric part is used).
+    upper : sequence of ndarray, shapes (b_i, b_{i+1})
+        ``A_{i, i+1}``, ``N - 1`` of them.
+    corner : ndarray, shape (b_0, b_{N-1}), optional
+        ``A_{0, N-1}``; ignored when ``None``.  For ``N = 2`` it is added to ``upper[0]``.
+
+    Attributes
+    ----------
+    min_pivot : float
+        Smallest squared diagonal entry of the Cholesky factor (for a matrix scaled to unit
+        diagonal, a scale-free measure of how close to singular it is).
+
+    Raises
+    ------
+    NotPositiveDefiniteError
+        When the matrix is not (numerically) positive definite.
+    """
+
+    def __init__(self, diag: Sequence[FloatArray], upper: Sequence[FloatArray],
+                 corner: FloatArray | None = None) -> None:
+        N = len(diag)
+        if N == 0:
+            raise ValueError("a block-tridiagonal matrix needs at least one block")
+        if len(upper) != N - 1:
+            raise ValueError(f"{len(upper)} upper blocks for {N} diagonal blocks")
+        upper = list(upper)
+        if corner is not None and N == 2:
+            upper[0] = upper[0] + corner
+            corner = None
+        if corner is not None and N == 1:
+            raise ValueError("a corner block needs at least two diagonal blocks")
+        self.sizes = [int(d.shape[0]) for d in diag]
+        self.N = N
+        self.cyclic = corner is not None
+        n = N - 1 if self.cyclic else N
+        self.n_chain = n
+        self._L: list[FloatArray] = []
+        self._V: list[FloatArray] = []
+        S = diag[0]
+        for i in range(n):
+            L = _chol_lower(S)
+            self._L.append(L)
+            if i < n - 1:
+                V = _trsm(L, upper[i])
+                self._V.append(V)
+                S = diag[i + 1] - V.T @ V
+        pivots = [np.min(np.diagonal(L)) ** 2 for L in self._L]
+        if self.cyclic:
+            k = self.sizes[-1]
+            W = [np.zeros((self.sizes[i], k)) for i in range(n)]
+            W[0] = W[0] + corner
+            W[n - 1] = W[n - 1] + upper[n - 1]
+            self._Z = self._forward(W)
+            Sb = diag[N - 1] - sum(Zi.T @ Zi for Zi in self._Z)
+            self._Lb = _chol_lower(Sb)
+            pivots.append(np.min(np.diagonal(self._Lb)) ** 2)
+        self.min_pivot = float(min(pivots))
+
+    def _forward(self, rhs: Sequence[FloatArray]) -> list[FloatArray]:
+        """``R^{-1} rhs`` for the chain, rhs a list of (b_i, k) blocks."""
+        z = [_trsm(self._L[0], rhs[0])]
+        for i in range(1, self.n_chain):
+            z.append(_trsm(self._L[i], rhs[i] - self._V[i - 1].T @ z[i - 1]))
+        return z
+
+    def _backward(self, z: Sequence[FloatArray]) -> list[FloatArray]:
+        """``R^{-T} z`` for the chain."""
+        n = self.n_chain
+        x: list[FloatArray] = [np.empty(0)] * n
+        x[n - 1] = _trsm(self._L[n - 1], z[n - 1], trans=True)
+        for i in range(n - 2, -1, -1):
+            x[i] = _trsm(self._L[i], z[i] - self._V[i] @ x[i + 1], trans=True)
+        return x
+
+    def solve(self, rhs: FloatArray) -> FloatArray:
+        """Solve ``A X = rhs``, rhs of shape (sum b_i, k) or (sum b_i,)."""
+        vec = rhs.ndim == 1
+        R = rhs.reshape(rhs.shape[0], -1)
+        cuts = np.cumsum(self.sizes)[:-1]
+        parts = np.split(R, cuts)
+        z = self._forward(parts[: self.n_chain])
+        if self.cyclic:
+            zb = _trsm(self._Lb, parts[-1] - sum(Zi.T @ zi for Zi, zi in zip(self._Z, z, strict=True)))
+            xb = _trsm(self._Lb, zb, trans=True)
+            z = [zi - Zi @ xb for zi, Zi in zip(z, self._Z, strict=True)]
+        x = self._backward(z)
+        if self.cyclic:
+            x.append(xb)
+        out = np.concatenate(x)
+        return out[:, 0] if vec else out
+
+    def inverse_diagonal_blocks(self, sub: int | None = None) -> list[FloatArray] | FloatArray:
+        """Diagonal blocks of ``A^{-1}``.
+
+        Parameters
+        ----------
+        sub : int, optional
+            Return only the ``sub x sub`` diagonal sub-blocks (every block size must be a
+            multiple of ``sub``), stacked in order: shape (sum b_i / sub, sub, sub).  Default:
+            the full diagonal blocks, a list of (b_i, b_i) arrays.
+        """
+        n = self.n_chain
+
+        def pick(G: FloatArray) -> FloatArray:
+            if sub is None:
+                return 0.5 * (G + G.T)
+            m = G.shape[0] // sub
+            idx = np.arange(m)
+            Gs = G.reshape(m, sub, m, sub)[idx, :, idx, :]
+            return 0.5 * (Gs + np.swapaxes(Gs, -1, -2))
+
+        out: list[FloatArray] = [np.empty(0)] * self.N
+        L = self._L[n - 1]
+        G = _trsm(L, _trsm(L, np.eye(L.shape[0])), trans=True)
+        if self.cyclic:
+            E = self._backward([_trsm(self._Lb, Zi.T).T for Zi in self._Z])
+        out[n - 1] = pick(G)
+        for i in range(n - 2, -1, -1):
+            V, L = self._V[i], self._L[i]
+            M = (V @ G) @ V.T
+            M[np.diag_indices_from(M)] += 1.0
+            X = _trsm(L, M, trans=True)  # L^-T (I + M)
+            G = _trsm(L, X.T, trans=True).T  # (L^-T (L^-T (I + M))^T)^T = L^-T (I+M) L^-1
+            G = 0.5 * (G + G.T)
+            out[i] = pick(G)
+        if self.cyclic:
+            for i in range(n):
+                Ei = E[i]
+                if sub is None:
+                    out[i] = out[i] + Ei @ Ei.T
+                else:
+                    Eb = Ei.reshape(-1, sub, Ei.shape[1])
+                    out[i] = out[i] + Eb @ np.swapaxes(Eb, -1, -2)
+            Lb_inv = _trsm(self._Lb, np.eye(self._Lb.shape[0]))
+            out[n] = pick(Lb_inv.T @ Lb_inv)
+        if sub is None:
+            return out
+        return np.concatenate(out)
+
+
+__all__ = ["BlockTridiagonal", "CyclicBlockTridiagonal", "NotPositiveDefiniteError"]

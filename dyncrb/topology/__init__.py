@@ -5,6 +5,7 @@ from dyncrb.topology.links import (
     line_of_sight,
     line_of_sight_degree,
     link_mask,
+    nearest_visible_links,
     plus_grid_links,
 )
 from dyncrb.topology.visibility import (
@@ -25,5 +26,6 @@ __all__ = [
     "link_mask",
     "max_ground_range_m",
     "max_isl_range_m",
+    "nearest_visible_links",
     "plus_grid_links",
 ]

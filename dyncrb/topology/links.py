@@ -9,6 +9,10 @@ for F = 39 with S = 22).
 Each candidate link is *active* at an epoch when it passes the physical constraints: line of
 sight above the grazing shell ``R_E + h_g`` (ionosphere, 80 km), range <= ``max_range_m``, and at
 most ``max_heads`` links per satellite (optical heads; the longest links are dropped first).
+
+For constellations that are not one +grid (several shells, uneven planes, unassigned
+satellites), :func:`nearest_visible_links` gives a nearest-visible-neighbour topology,
+across shells.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dyncrb._typing import BoolArray, FloatArray, IntArray
-from dyncrb._validation import check_int, check_range
+from dyncrb._validation import ParameterError, check_int, check_range
 from dyncrb.constants import R_EARTH_EQUATORIAL_M
 from dyncrb.constellation.walker import Constellation, WalkerShell
 
@@ -150,6 +154,110 @@ def link_mask(
     return active, length
 
 
+def _greedy_b_matching(pairs: IntArray, length: FloatArray, n: int, heads: int) -> IntArray:
+    """Greedy shortest-first b-matching (``heads`` per vertex), vectorised in rounds.
+
+    Sequential greedy (accept each pair, shortest first, when both ends have a free head) is
+    reproduced exactly by rounds of *locally dominant* pairs: a pair is accepted when it is
+    among the ``free_i`` shortest undecided pairs of ``i`` and the ``free_j`` shortest of
+    ``j`` (the b-matching form of Preis' locally dominant edges, cf. Khan et al. 2016,
+    b-Suitor); pairs with a saturated end are dropped.  Ties break by (length, i, j).
+    """
+    order = np.lexsort((pairs[:, 1], pairs[:, 0], length))
+    pairs = pairs[order]
+    rank = np.arange(pairs.shape[0])           # strict total order: shortest first
+    free = np.full(n, heads, dtype=np.int64)
+    keep: list[IntArray] = []
+    while pairs.shape[0]:
+        ends = pairs.ravel()                   # (2m,): i0, j0, i1, j1, ...
+        r2 = np.repeat(rank, 2)
+        o = np.lexsort((r2, ends))
+        se = ends[o]
+        start = np.searchsorted(se, se, side="left")
+        pos = np.empty_like(o)
+        pos[o] = np.arange(o.size) - start     # rank of the pair among its end's pairs
+        dom = (pos < free[ends]).reshape(-1, 2).all(axis=1)
+        acc = pairs[dom]
+        keep.append(acc)
+        free -= np.bincount(acc.ravel(), minlength=n)
+        alive = ~dom & (free[pairs[:, 0]] > 0) & (free[pairs[:, 1]] > 0)
+        pairs, rank = pairs[alive], rank[alive]
+    out = np.concatenate(keep) if keep else np.zeros((0, 2), dtype=np.int64)
+    return out[np.lexsort((out[:, 1], out[:, 0]))]
+
+
+def nearest_visible_links(
+    r_m: FloatArray,
+    constraints: LinkConstraints,
+    max_heads: int | None = None,
+    *,
+    candidates: int | None = None,
+) -> IntArray:
+    """Links to the nearest visible neighbours, for any set of satellites (any shells).
+
+    Every satellite considers its ``candidates`` nearest other satellites (Euclidean, a
+    k-d tree: ``O(n log n)`` time, ``O(n k)`` memory) that are in line of sight above the
+    grazing shell and within ``max_range_m``, and the pairs are matched greedily, shortest
+    first, so that no satellite exceeds ``max_heads`` links (both ends' limits respected; the
+    result is deterministic, ties broken by index).  Links across shells are allowed.
+
+    The set is chosen at **one epoch**: it is a static candidate topology, to be used with
+    :func:`link_mask`, which decides per epoch which of these links measure (occultation,
+    range, heads).  A static set is what the joint bound needs: its information keeps the
+    union of all links that have ever measured, so a topology re-matched every epoch would
+    fill the information in over time (and optical terminals re-point in minutes, not
+    seconds).  For a re-pointing topology call this function per epoch (about 0.1 s for
+    9341 satellites) and take the union of the results as the candidate set.
+
+    Parameters
+    ----------
+    r_m : ndarray, shape (n_sats, 3)
+        Positions at the epoch [m].
+    constraints : LinkConstraints
+        Grazing shell, maximum range and (unless ``max_heads`` is given) head limit.
+    max_heads : int, optional
+        Links per satellite, default ``constraints.max_heads``.
+    candidates : int, optional
+        Nearest neighbours per satellite to consider, default ``max(2 max_heads, 8)``.  The
+        matching is exactly greedy over the union of these pairs; a satellite whose
+        candidates are all taken may end with fewer than ``max_heads`` links (raise
+        ``candidates`` to reach farther).
+
+    Returns
+    -------
+    ndarray of int, shape (n_links, 2)
+        Rows ``(i, j)`` with ``i < j``, sorted.
+    """
+    from scipy.spatial import cKDTree
+
+    r_m = np.asarray(r_m, dtype=float)
+    if r_m.ndim != 2 or r_m.shape[1] != 3:
+        raise ParameterError(f"r_m must have shape (n_sats, 3) (one epoch), got {r_m.shape}")
+    if not np.all(np.isfinite(r_m)):
+        raise ParameterError("r_m must be finite")
+    heads = constraints.max_heads if max_heads is None else check_int(
+        "max_heads", max_heads, low=0, high=64)
+    k = max(2 * heads, 8) if candidates is None else check_int(
+        "candidates", candidates, low=1, high=10_000)
+    n = r_m.shape[0]
+    if n < 2 or heads == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    k = min(k, n - 1)
+    bound = constraints.max_range_m if math.isfinite(constraints.max_range_m) else np.inf
+    dist, nb = cKDTree(r_m).query(r_m, k=k + 1, distance_upper_bound=bound * (1 + 1e-12))
+    i = np.broadcast_to(np.arange(n)[:, None], nb.shape)
+    ok = (nb < n) & (nb != i) & (dist <= constraints.max_range_m)
+    i, j = i[ok], nb[ok]
+    pairs = np.unique(np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1), axis=0)
+    if pairs.shape[0] == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    r1, r2 = r_m[pairs[:, 0]], r_m[pairs[:, 1]]
+    vis = line_of_sight(r1, r2, constraints.earth_radius_m + constraints.grazing_height_m)
+    pairs = pairs[vis]
+    length = np.linalg.norm(r_m[pairs[:, 1]] - r_m[pairs[:, 0]], axis=1)
+    return _greedy_b_matching(pairs.astype(np.int64), length, n, heads)
+
+
 def line_of_sight_degree(
     r_m: FloatArray, constraints: LinkConstraints, *, max_range_m: float | None = None
 ) -> IntArray:
@@ -184,5 +292,6 @@ __all__ = [
     "line_of_sight",
     "line_of_sight_degree",
     "link_mask",
+    "nearest_visible_links",
     "plus_grid_links",
 ]

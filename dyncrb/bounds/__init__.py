@@ -10,6 +10,7 @@ from dyncrb.bounds.crb import (
 from dyncrb.bounds.dynamic import PerSatelliteBound, per_satellite_pcrb
 from dyncrb.bounds.fim import identifiability, joint_fim, per_satellite_fim, range_jacobian
 from dyncrb.bounds.gauge import gauge_analysis
+from dyncrb.bounds.graph import joint_pcrb_graph
 from dyncrb.bounds.joint import (
     GAUGES,
     JointBound,
@@ -42,6 +43,7 @@ __all__ = [
     "information_from_covariance",
     "joint_fim",
     "joint_pcrb_dense",
+    "joint_pcrb_graph",
     "joint_pcrb_sparse",
     "noise_factor",
     "pcrb_information",

@@ -125,8 +125,16 @@ class JointBound:
     gauge : str
         Gauge removed (``"none"`` for the absolute bound).
     singular : ndarray of bool, shape (n_times,)
+        Whether any satellite's bound is singular at that epoch.
     final_information : ndarray, shape (6 n, 6 n), optional
         The information at the last epoch (dense), when requested.
+    singular_sat : ndarray of bool, shape (n_times, n_sats), optional
+        Per satellite (its connected component singular); set by
+        :func:`~dyncrb.bounds.graph.joint_pcrb_graph`, ``None`` from the single-shell paths
+        (there every satellite shares ``singular``).
+    gauge_applied : ndarray of bool, shape (n_times, n_sats), optional
+        Where the bound is relative (the satellite's component has no anchor and the gauge
+        was removed from it); set by :func:`~dyncrb.bounds.graph.joint_pcrb_graph`.
     """
 
     t_s: FloatArray
@@ -134,6 +142,8 @@ class JointBound:
     gauge: str
     singular: BoolArray
     final_information: FloatArray | None = None
+    singular_sat: BoolArray | None = None
+    gauge_applied: BoolArray | None = None
 
     def position_rcrb_m(self) -> FloatArray:
         """``sqrt(tr P_pos)`` [m] per satellite and epoch, shape (n_times, n_sats)."""

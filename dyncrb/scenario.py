@@ -118,6 +118,11 @@ class MeasurementConfig:
         """Inter-satellite range standard deviation [m]."""
         return 1.0 / math.sqrt(self.gamma_per_m2)
 
+    @property
+    def sigma_gs_m(self) -> float:
+        """Station range standard deviation [m]."""
+        return 1.0 / math.sqrt(self.gamma_gs_per_m2)
+
 
 @dataclass(frozen=True, slots=True)
 class GroundConfig:

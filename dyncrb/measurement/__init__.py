@@ -1,5 +1,6 @@
-"""Measurement models (time-of-arrival ranges)."""
+"""Measurement models (time-of-arrival ranges): the range model, its noise and its simulation."""
 
+from dyncrb.measurement.model import Measurements, RangeModel, RangeRows, range_geometry
 from dyncrb.measurement.range import (
     TIMING_FORMULAS,
     gamma_from_sigma,
@@ -11,7 +12,11 @@ from dyncrb.measurement.range import (
 
 __all__ = [
     "TIMING_FORMULAS",
+    "Measurements",
+    "RangeModel",
+    "RangeRows",
     "gamma_from_sigma",
+    "range_geometry",
     "range_sigma_from_timing",
     "sigma_from_gamma",
     "simulate_ranges",

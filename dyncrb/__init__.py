@@ -21,13 +21,8 @@ from dyncrb.bounds import (
     rcrb_from_trace,
 )
 from dyncrb.constellation import Constellation, GroundStations, WalkerShell, load_ground_stations
-from dyncrb.measurement.simulate import (
-    Schedule,
-    make_schedule,
-    simulate_measurements,
-    simulate_truth,
-    trial_generators,
-)
+from dyncrb.measurement import Measurements, RangeModel, range_geometry
+from dyncrb.measurement.simulate import simulate_truth, trial_generators
 from dyncrb.montecarlo import MonteCarloConfig, run_montecarlo
 from dyncrb.propagation import (
     Trajectory,
@@ -38,21 +33,21 @@ from dyncrb.propagation import (
 )
 from dyncrb.reproduction import PaperResult, paper_summary, run_paper
 from dyncrb.scenario import Scenario, default_scenario_path, load_scenario
-from dyncrb.simulation import Geometry, propagate_scenario, scenario_geometry
+from dyncrb.simulation import propagate_scenario
 from dyncrb.topology import LinkConstraints, link_mask, plus_grid_links
 
 __all__ = [
     "RCRB_CONVENTIONS",
     "Constellation",
-    "Geometry",
     "GroundStations",
     "InstantaneousBound",
     "LinkConstraints",
+    "Measurements",
     "MonteCarloConfig",
     "PaperResult",
     "ParameterError",
+    "RangeModel",
     "Scenario",
-    "Schedule",
     "Trajectory",
     "WalkerShell",
     "__version__",
@@ -64,20 +59,18 @@ __all__ = [
     "link_mask",
     "load_ground_stations",
     "load_scenario",
-    "make_schedule",
     "paper_summary",
     "per_satellite_fim",
     "plus_grid_links",
     "propagate_numerical",
     "propagate_scenario",
     "propagate_secular",
+    "range_geometry",
     "range_jacobian",
     "rcrb_from_trace",
     "run_montecarlo",
     "run_paper",
     "rv_to_elements",
-    "scenario_geometry",
-    "simulate_measurements",
     "simulate_truth",
     "trial_generators",
 ]

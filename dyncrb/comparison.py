@@ -40,10 +40,10 @@ from dyncrb.bounds.joint import (
     step_transition_matrices,
 )
 from dyncrb.bounds.pcrb import white_acceleration_factor
+from dyncrb.measurement.model import RangeModel
 from dyncrb.propagation.initial import initial_states
 from dyncrb.propagation.j2 import propagate_numerical
 from dyncrb.scenario import Scenario
-from dyncrb.simulation import scenario_geometry
 
 ORBIT_S = 5730.0  # the paper's orbit length
 
@@ -117,7 +117,6 @@ def run_static_vs_dynamic(
     sc = scenario.with_time(duration_s=orbits * ORBIT_S)
     const = sc.constellation
     t = sc.t_s
-    gamma = sc.measurement.gamma_per_m2
     st = Stages(7, enabled=progress)
     timings: dict[str, float] = {}
 
@@ -126,11 +125,9 @@ def run_static_vs_dynamic(
         traj = propagate_numerical(r0, v0, t, rtol=sc.propagation.rtol, with_stm=True)
         Phi = step_transition_matrices(traj.stm)
     with st.stage("links, stations and instantaneous bounds"):
-        geo = scenario_geometry(sc, traj)
-        gs = {"gs_visible": geo.gs_visible, "r_gs_m": geo.r_gs_m,
-              "gamma_gs_per_m2": sc.measurement.gamma_gs_per_m2}
-        F = {"anchorless": per_satellite_fim(traj.r_m, geo.links, geo.link_active, gamma)}
-        F["anchored"] = per_satellite_fim(traj.r_m, geo.links, geo.link_active, gamma, **gs)
+        model = {"anchored": RangeModel.from_scenario(sc, traj)}
+        model["anchorless"] = model["anchored"].without_stations()
+        F = {k: per_satellite_fim(model[k], traj.r_m) for k in ("anchorless", "anchored")}
         inst = {k: crb_neighbours_known(v).rcrb_m("total") for k, v in F.items()}
     with st.stage(f"per-satellite PCRB for q = {', '.join(f'{q:g}' for q in q_values)}"):
         per_sat = {q: {k: _per_sat(t, Phi, F[k], q, step) for k in F} for q in q_values}
@@ -138,13 +135,12 @@ def run_static_vs_dynamic(
     final_info = None
     with st.stage(f"joint PCRB, Q = 0, full constellation ({t.size} epochs x 2)"):
         t0 = time.perf_counter()
-        jb = joint_pcrb_sparse(const, t, traj.r_m, traj.v_m_s, Phi, geo.links,
-                               geo.link_active, gamma, **gs)
+        jb = joint_pcrb_sparse(const, model["anchored"], traj.r_m, traj.v_m_s, Phi)
         joint0["anchored"] = jb.position_rcrb_m()
         timings["joint_q0_anchored_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        jb = joint_pcrb_sparse(const, t, traj.r_m, traj.v_m_s, Phi, geo.links,
-                               geo.link_active, gamma, gauge="rotation_z",
+        jb = joint_pcrb_sparse(const, model["anchorless"], traj.r_m, traj.v_m_s, Phi,
+                               gauge="rotation_z",
                                keep_final_information=gauge_analysis_on == "full")
         joint0["anchorless"] = jb.position_rcrb_m()
         final_info = jb.final_information
@@ -153,20 +149,13 @@ def run_static_vs_dynamic(
     # sub-constellation: the first dense_planes planes, every stride-th epoch
     n_sub = dense_planes * S
     keep = np.arange(0, t.size, stride)
-    sel_links = np.all(geo.links < n_sub, axis=1)
-    sub_links = geo.links[sel_links]
-    sub_act = geo.link_active[keep][:, sel_links]
-    ti, si, gi = geo.gs_visible
-    mask = (si < n_sub) & (ti % stride == 0)
-    sub_gs = {"gs_visible": (ti[mask] // stride, si[mask], gi[mask]),
-              "r_gs_m": geo.r_gs_m[keep], "gamma_gs_per_m2": sc.measurement.gamma_gs_per_m2}
+    sub = {k: m.subset(sats=np.arange(n_sub), epochs=keep) for k, m in model.items()}
     r_sub, v_sub = traj.r_m[keep, :n_sub], traj.v_m_s[keep, :n_sub]
     stm_sub = traj.stm[keep, :n_sub]
     Phi_sub = step_transition_matrices(stm_sub)
     t_sub = t[keep]
     dt_sub = stride * step
-    F_sub = {"anchorless": per_satellite_fim(r_sub, sub_links, sub_act, gamma)}
-    F_sub["anchored"] = per_satellite_fim(r_sub, sub_links, sub_act, gamma, **sub_gs)
+    F_sub = {k: per_satellite_fim(sub[k], r_sub) for k in ("anchorless", "anchored")}
     sub_per = {q: {k: _per_sat(t_sub, Phi_sub, F_sub[k], q, dt_sub) for k in F_sub}
                for q in q_values}
     sub_joint: dict[float, dict[str, FloatArray]] = {}
@@ -176,11 +165,10 @@ def run_static_vs_dynamic(
         t0 = time.perf_counter()
         for q in q_values:
             G = white_acceleration_factor(dt_sub, q) if q > 0 else None
-            a = joint_pcrb_dense(t_sub, r_sub, v_sub, Phi_sub, sub_links, sub_act, gamma,
-                                 G_sat=G, progress=_epoch_reporter(progress, q, "anchored", t0),
-                                 **sub_gs)
-            b = joint_pcrb_dense(t_sub, r_sub, v_sub, Phi_sub, sub_links, sub_act, gamma,
-                                 G_sat=G, gauge="rotation_z",
+            a = joint_pcrb_dense(sub["anchored"], r_sub, v_sub, Phi_sub, G_sat=G,
+                                 progress=_epoch_reporter(progress, q, "anchored", t0))
+            b = joint_pcrb_dense(sub["anchorless"], r_sub, v_sub, Phi_sub, G_sat=G,
+                                 gauge="rotation_z",
                                  progress=_epoch_reporter(progress, q, "anchorless", t0))
             sub_joint[q] = {"anchored": a.position_rcrb_m(), "anchorless": b.position_rcrb_m()}
             if q == 0.0:

@@ -19,10 +19,11 @@ from dyncrb._progress import Stages
 from dyncrb._typing import FloatArray, IntArray
 from dyncrb.bounds.crb import InstantaneousBound, crb_neighbours_known
 from dyncrb.bounds.fim import identifiability, per_satellite_fim, range_jacobian
+from dyncrb.measurement.model import RangeModel
 from dyncrb.propagation.frames import inertial_to_geodetic
 from dyncrb.propagation.trajectory import Trajectory
 from dyncrb.scenario import Scenario
-from dyncrb.simulation import Geometry, propagate_scenario, scenario_geometry
+from dyncrb.simulation import propagate_scenario
 from dyncrb.topology.links import line_of_sight_degree
 from dyncrb.topology.visibility import (
     coverage_half_angle_rad,
@@ -59,7 +60,7 @@ class PaperResult:
 
     scenario: Scenario
     trajectory: Trajectory
-    geometry: Geometry
+    model: RangeModel
     anchorless: InstantaneousBound
     anchored: InstantaneousBound
     sat_ids: tuple[str, ...]
@@ -86,7 +87,7 @@ class PaperResult:
     @property
     def links(self) -> IntArray:
         """Candidate links, shape (n_links, 2)."""
-        return self.geometry.links
+        return self.model.links
 
     @property
     def rcrb_anchorless_m(self) -> FloatArray:
@@ -148,20 +149,14 @@ def run_paper(
                   f"({scenario.propagation.model}, {scenario.propagation.init})"):
         traj = propagate_scenario(scenario)
     with st.stage("links and ground-station visibility"):
-        geo = scenario_geometry(scenario, traj)
-    meas = scenario.measurement
+        model = RangeModel.from_scenario(scenario, traj)
     with st.stage("per-satellite FIM and CRB, anchorless and anchored"):
-        F_free = per_satellite_fim(traj.r_m, geo.links, geo.link_active, meas.gamma_per_m2)
-        F_anch = F_free + per_satellite_fim(
-            traj.r_m, geo.links, np.zeros_like(geo.link_active), meas.gamma_per_m2,
-            gs_visible=geo.gs_visible, r_gs_m=geo.r_gs_m,
-            gamma_gs_per_m2=meas.gamma_gs_per_m2,
-        )
-        anchorless = crb_neighbours_known(F_free)
-        anchored = crb_neighbours_known(F_anch)
+        anchorless = crb_neighbours_known(per_satellite_fim(model.without_stations(), traj.r_m))
+        anchored = crb_neighbours_known(per_satellite_fim(model, traj.r_m))
     with st.stage("sub-satellite points"):
-        lat, lon = inertial_to_geodetic(traj.r_m, geo.era_rad)
-        counts = geo.gs_visible_count(traj.n_times, traj.n_sats)
+        assert model.era_rad is not None
+        lat, lon = inertial_to_geodetic(traj.r_m, model.era_rad)
+        counts = model.gs_visible_count()
     with st.stage("line-of-sight graph at t = 0"):
         deg_los = line_of_sight_degree(traj.r_m[0], scenario.links)
         los = {
@@ -173,14 +168,11 @@ def run_paper(
     joint: dict[str, Any] = {}
     if joint_analysis:
         with st.stage("identifiability of the joint instantaneous problem at t = 0"):
-            act = geo.links[geo.link_active[0]]
-            t_idx, s_idx, g_idx = geo.gs_visible
-            sel = t_idx == 0
-            joint["anchorless"] = identifiability(range_jacobian(traj.r_m[0], act))
-            joint["anchored"] = identifiability(range_jacobian(
-                traj.r_m[0], act, gs_pairs=(s_idx[sel], geo.r_gs_m[0, g_idx[sel]])))
+            joint["anchorless"] = identifiability(
+                range_jacobian(model.without_stations(), 0, traj.r_m[0]))
+            joint["anchored"] = identifiability(range_jacobian(model, 0, traj.r_m[0]))
     return PaperResult(
-        scenario=scenario, trajectory=traj, geometry=geo, anchorless=anchorless,
+        scenario=scenario, trajectory=traj, model=model, anchorless=anchorless,
         anchored=anchored, sat_ids=const.sat_ids, subsat_lat_rad=lat, subsat_lon_rad=lon,
         gs_visible_count=counts, joint=joint, los_degree=los, timings_s=st.timings_s,
     )
@@ -235,8 +227,8 @@ def paper_summary(res: PaperResult, *, runtime_s: float | None = None) -> dict[s
     links_per_epoch = counts.sum(axis=1)
     i0 = sc.constellation.index(res.highlight_id)
     t = res.t_s
-    act = res.geometry.link_active
-    length = np.where(act, res.geometry.link_length_m, np.nan)
+    act = res.model.link_active
+    length = res.model.true_ranges(res.r_m).isl_m  # NaN where a link is not taken
     alt = sc.shells[0].altitude_m
     re_gs = sc.ground.earth_radius_m
     s_anch = res.rcrb_anchored_m[:, i0]

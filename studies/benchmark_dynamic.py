@@ -53,24 +53,23 @@ def main(argv: list[str] | None = None) -> int:
     sc = dyncrb.load_scenario()
     const = sc.constellation
     t = sc.t_s[: args.epochs]
-    g = sc.measurement.gamma_per_m2
     res: dict[str, dict[str, float]] = {}
     print(f"{const.n_sats} satellites x {t.size} epochs; {os.cpu_count()} CPUs", flush=True)
     r0, v0 = initial_states(const, "osculating")
     traj, dt, peak = _timed(lambda: propagate_numerical(r0, v0, t, with_stm=True))
     res["propagation_with_stm"] = {"s": dt, "peak_mib": peak}
-    geo = dyncrb.scenario_geometry(sc, traj)
+    model = dyncrb.RangeModel.from_scenario(sc, traj)
     Phi = step_transition_matrices(traj.stm)
-    gs = {"gs_visible": geo.gs_visible, "r_gs_m": geo.r_gs_m}
-    F = per_satellite_fim(traj.r_m, geo.links, geo.link_active, g, **gs)
+    F = per_satellite_fim(model, traj.r_m)
     for q in (0.0, 1e-8):
         G = white_acceleration_factor(sc.time.step_s, q) if q else None
         _, dt, peak = _timed(lambda G=G: per_satellite_pcrb(t, Phi, F, G=G))
         res[f"per_satellite_pcrb_q{q:g}"] = {"s": dt, "peak_mib": peak}
         print(f"per-satellite PCRB q={q:g}: {dt:.2f} s", flush=True)
-    for case, kw in (("anchored", {**gs, "gauge": "none"}), ("anchorless", {"gauge": "rotation_z"})):
-        _, dt, peak = _timed(lambda kw=kw: joint_pcrb_sparse(
-            const, t, traj.r_m, traj.v_m_s, Phi, geo.links, geo.link_active, g, **kw))
+    for case, m, gauge in (("anchored", model, "none"),
+                           ("anchorless", model.without_stations(), "rotation_z")):
+        _, dt, peak = _timed(lambda m=m, gauge=gauge: joint_pcrb_sparse(
+            const, m, traj.r_m, traj.v_m_s, Phi, gauge=gauge))
         res[f"joint_pcrb_q0_sparse_{case}"] = {"s": dt, "per_epoch_s": dt / t.size,
                                                "peak_mib": peak}
         print(f"joint PCRB Q=0 sparse {case}: {dt:.1f} s ({dt / t.size:.3f} s/epoch)",
@@ -79,11 +78,10 @@ def main(argv: list[str] | None = None) -> int:
     n_ep = 6
     for planes in (4, 8, 16):
         n = planes * S
-        sel = np.all(geo.links < n, axis=1)
+        sub = model.without_stations().subset(sats=np.arange(n), epochs=np.arange(n_ep))
         Gq = white_acceleration_factor(sc.time.step_s, 1e-8)
-        _, dt, peak = _timed(lambda n=n, sel=sel, Gq=Gq: joint_pcrb_dense(
-            t[:n_ep], traj.r_m[:n_ep, :n], traj.v_m_s[:n_ep, :n], Phi[: n_ep - 1, :n],
-            geo.links[sel], geo.link_active[:n_ep, sel], g, G_sat=Gq))
+        _, dt, peak = _timed(lambda n=n, sub=sub, Gq=Gq: joint_pcrb_dense(
+            sub, traj.r_m[:n_ep, :n], traj.v_m_s[:n_ep, :n], Phi[: n_ep - 1, :n], G_sat=Gq))
         res[f"joint_pcrb_dense_{n}_sats"] = {"per_epoch_s": dt / n_ep, "peak_mib": peak}
         print(f"dense joint PCRB, {n} satellites: {dt / n_ep:.3f} s/epoch", flush=True)
     n_big = 16 * S

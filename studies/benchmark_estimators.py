@@ -30,7 +30,7 @@ from threadpoolctl import threadpool_limits
 from dyncrb.estimation.ekf import JointEKF, LocalEKF
 from dyncrb.estimation.factor_graph import _SpaceTimeProblem, batch_smoother_q0
 from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
-from dyncrb.measurement.simulate import Schedule
+from dyncrb.measurement import RangeModel, range_geometry
 from dyncrb.montecarlo.problem import MonteCarloConfig, build_problem, trial_truth_and_measurements
 from dyncrb.scenario import load_scenario
 
@@ -42,7 +42,7 @@ def _problem(name: str, epochs: int, q: float = 0.0):
     return pb, *trial_truth_and_measurements(pb, 0)
 
 
-def _custom_range_graph(s: Schedule, meas, X: np.ndarray) -> tuple[gtsam.NonlinearFactorGraph,
+def _custom_range_graph(s: RangeModel, meas, X: np.ndarray) -> tuple[gtsam.NonlinearFactorGraph,
                                                                     gtsam.Values]:
     """The same range factors as Python CustomFactors on Vector6 keys k n + i."""
     n = s.n_sats
@@ -56,13 +56,12 @@ def _custom_range_graph(s: Schedule, meas, X: np.ndarray) -> tuple[gtsam.Nonline
     def make(z: float):
         def err(f, v, H):
             a, b = v.atVector(f.keys()[0]), v.atVector(f.keys()[1])
-            d = b[:3] - a[:3]
-            h = np.linalg.norm(d)
+            h, grad = range_geometry(a[:3], b[:3])
             if H is not None:
                 u = np.zeros((1, 6))
-                u[0, :3] = d / h
-                H[0], H[1] = -u, u
-            return np.array([h - z])
+                u[0, :3] = grad
+                H[0], H[1] = u, -u
+            return np.array([float(h) - z])
         return err
 
     kk, ll = np.nonzero(s.link_active)
@@ -75,7 +74,7 @@ def _custom_range_graph(s: Schedule, meas, X: np.ndarray) -> tuple[gtsam.Nonline
 
 def bench_factors(epochs: int) -> dict:
     pb, truth, meas, x0 = _problem("walker_12x10", epochs, 1e-6)
-    s = pb.schedule
+    s = pb.model
     st = _SpaceTimeProblem(s, meas, x0, pb.P0, 1e-6, 1e-11)
     X = truth.copy()
     g, vals = _custom_range_graph(s, meas, X)
@@ -104,16 +103,16 @@ def bench_estimators(epochs: int) -> dict:
         pb, truth, meas, x0 = _problem(name, epochs)
         for nb in ("naive", "reff", "consistent"):
             t0 = time.perf_counter()
-            filt = (NeighbourhoodEKF(pb.schedule) if nb == "consistent"
-                    else LocalEKF(pb.schedule, neighbours=nb))
+            filt = (NeighbourhoodEKF(pb.model) if nb == "consistent"
+                    else LocalEKF(pb.model, neighbours=nb))
             filt.run(x0, pb.P0, meas, truth=truth)
             out[f"{name}_ekf-local_{nb}_s_per_epoch"] = (time.perf_counter() - t0) / epochs
         if name == "walker_12x10":
             t0 = time.perf_counter()
-            JointEKF(pb.schedule).run(x0, pb.P0, meas, truth=truth)
+            JointEKF(pb.model).run(x0, pb.P0, meas, truth=truth)
             out[f"{name}_ekf-joint_s_per_epoch"] = (time.perf_counter() - t0) / epochs
             t0 = time.perf_counter()
-            batch_smoother_q0(pb.schedule, x0, pb.P0, meas, truth=truth)
+            batch_smoother_q0(pb.model, x0, pb.P0, meas, truth=truth)
             out[f"{name}_fg-batch-q0_s_per_epoch"] = (time.perf_counter() - t0) / epochs
     return out
 

@@ -34,8 +34,8 @@ import numpy as np
 
 import dyncrb
 from dyncrb.bounds import crb_neighbours_known, per_satellite_fim
+from dyncrb.measurement import RangeModel
 from dyncrb.propagation import initial_states, propagate_numerical, propagate_secular
-from dyncrb.simulation import scenario_geometry
 
 
 def _measure(fn: Callable[[], object], repeat: int) -> dict[str, float]:
@@ -72,20 +72,19 @@ def main(argv: list[str] | None = None) -> int:
         lambda: propagate_secular(el["a_m"], el["inc_rad"], el["raan_rad"], el["u_rad"], t),
         args.repeat)
     traj = propagate_numerical(r0, v0, t)
-    geo = scenario_geometry(sc, traj)
-    g = sc.measurement.gamma_per_m2
+    model = RangeModel.from_scenario(sc, traj)
+    free = model.without_stations()
 
     def crb_anchorless() -> None:
-        crb_neighbours_known(per_satellite_fim(traj.r_m, geo.links, geo.link_active, g))
+        crb_neighbours_known(per_satellite_fim(free, traj.r_m))
 
     def crb_anchored() -> None:
-        crb_neighbours_known(per_satellite_fim(
-            traj.r_m, geo.links, geo.link_active, g, gs_visible=geo.gs_visible,
-            r_gs_m=geo.r_gs_m))
+        crb_neighbours_known(per_satellite_fim(model, traj.r_m))
 
     res["per_satellite_crb_anchorless"] = _measure(crb_anchorless, args.repeat)
     res["per_satellite_crb_anchored"] = _measure(crb_anchored, args.repeat)
-    res["links_and_visibility"] = _measure(lambda: scenario_geometry(sc, traj), args.repeat)
+    res["links_and_visibility"] = _measure(lambda: RangeModel.from_scenario(sc, traj),
+                                           args.repeat)
 
     paper_runs = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -19,10 +19,22 @@ from dyncrb.bounds import (
     rcrb_from_trace,
     trace_inverse_3x3,
 )
+from dyncrb.measurement import RangeModel
 from dyncrb.propagation import initial_states, propagate_numerical
 from dyncrb.topology import plus_grid_links
 
 GAMMA = 298605.0e-6  # 1/m^2 (298605 km^-2: sigma = 1.83 m)
+
+
+def _model(r, links, active, gamma=GAMMA, gs_visible=None, r_gs=None):
+    """The range model of positions ``r`` (n_t, n, 3) with range information ``gamma``."""
+    return RangeModel.from_arrays(np.arange(r.shape[0]) * 10.0, np.asarray(links), active,
+                                  r.shape[1], 1.0 / math.sqrt(gamma), gs_visible=gs_visible,
+                                  r_gs_m=r_gs)
+
+
+def _fim(r, links, active, gamma=GAMMA, gs_visible=None, r_gs=None):
+    return per_satellite_fim(_model(r, links, active, gamma, gs_visible, r_gs), r)
 
 
 def _spd(rng, n):
@@ -35,7 +47,7 @@ def test_orthogonal_links_closed_form():
     # per-axis convention gives exactly sigma
     r = np.array([[[0.0, 0, 0], [1e6, 0, 0], [0, 1e6, 0], [0, 0, 1e6]]])
     links = np.array([[0, 1], [0, 2], [0, 3]])
-    F = per_satellite_fim(r, links, np.ones((1, 3), bool), GAMMA)
+    F = _fim(r, links, np.ones((1, 3), bool))
     assert_allclose(F[0, 0], GAMMA * np.eye(3), rtol=1e-14)
     b = crb_neighbours_known(F[:, :1])
     sigma = 1 / math.sqrt(GAMMA)
@@ -54,7 +66,7 @@ def test_trace_inverse_matches_numpy(rng):
 def test_singular_fim_gives_inf_with_flag():
     # two links only (coplanar): rank 2, no bound in the third direction
     r = np.array([[[0.0, 0, 0], [1e6, 0, 0], [0, 1e6, 0]]])
-    F = per_satellite_fim(r, np.array([[0, 1], [0, 2]]), np.ones((1, 2), bool), GAMMA)
+    F = _fim(r, np.array([[0, 1], [0, 2]]), np.ones((1, 2), bool))
     b = crb_neighbours_known(F)
     assert b.singular[0, 0]
     assert np.isinf(b.rcrb_m()[0, 0])
@@ -102,7 +114,7 @@ def test_vectorised_fim_matches_brute_force_loop(tiny_walker, rng):
     active = rng.random((3, links.shape[0])) < 0.8
     r_gs = rng.normal(size=(3, 2, 3)) * 6.4e6
     trip = (np.array([0, 1, 1, 2]), np.array([0, 3, 7, 19]), np.array([1, 0, 1, 0]))
-    F = per_satellite_fim(tr.r_m, links, active, GAMMA, gs_visible=trip, r_gs_m=r_gs)
+    F = _fim(tr.r_m, links, active, gs_visible=trip, r_gs=r_gs)
     F_ref = _brute_force_fim(tr.r_m, links, active, GAMMA, trip, r_gs)
     assert_allclose(F, F_ref, rtol=1e-12, atol=1e-15)  # entries ~0.3 m^-2: eps-level atol
     tr_ref = np.array([[np.trace(np.linalg.inv(f)) if np.linalg.matrix_rank(f) == 3 else np.inf
@@ -124,8 +136,8 @@ def test_fim_psd_and_adding_links_never_raises_the_bound(vs, extra):
     n1 = len(pts)
     links_a = np.array([[0, k + 1] for k in range(n1)])
     links_b = np.array([[0, k + 1] for k in range(n1 + len(more))])
-    Fa = per_satellite_fim(r, links_a, np.ones((1, n1), bool), GAMMA)[0, 0]
-    Fb = per_satellite_fim(r, links_b, np.ones((1, len(links_b)), bool), GAMMA)[0, 0]
+    Fa = _fim(r, links_a, np.ones((1, n1), bool))[0, 0]
+    Fb = _fim(r, links_b, np.ones((1, len(links_b)), bool))[0, 0]
     assert_allclose(Fa, Fa.T, atol=1e-15)
     assert np.linalg.eigvalsh(Fa).min() > -1e-12
     # Loewner order: F_b - F_a is PSD, so the bound with more links is no larger
@@ -145,8 +157,8 @@ def test_bound_is_rotation_invariant(angles, vs):
     pts = np.concatenate([[np.zeros(3)], np.array(vs) * 1e6])[None]
     links = np.array([[0, k + 1] for k in range(len(vs))])
     act = np.ones((1, len(vs)), bool)
-    t1 = crb_neighbours_known(per_satellite_fim(pts, links, act, GAMMA)).trace_crb_m2
-    t2 = crb_neighbours_known(per_satellite_fim(pts @ R.T, links, act, GAMMA)).trace_crb_m2
+    t1 = crb_neighbours_known(_fim(pts, links, act)).trace_crb_m2
+    t2 = crb_neighbours_known(_fim(pts @ R.T, links, act)).trace_crb_m2
     if np.isfinite(t1[0, 0]) and t1[0, 0] < 1e6:
         assert_allclose(t2[:, :1], t1[:, :1], rtol=1e-6)
 
@@ -155,8 +167,8 @@ def test_bound_scales_with_gamma(tiny_walker):
     r0, _ = initial_states(tiny_walker, "osculating")
     links = plus_grid_links(tiny_walker)
     act = np.ones((1, links.shape[0]), bool)
-    b1 = crb_neighbours_known(per_satellite_fim(r0[None], links, act, GAMMA)).rcrb_m()
-    b4 = crb_neighbours_known(per_satellite_fim(r0[None], links, act, 4 * GAMMA)).rcrb_m()
+    b1 = crb_neighbours_known(_fim(r0[None], links, act)).rcrb_m()
+    b4 = crb_neighbours_known(_fim(r0[None], links, act, 4 * GAMMA)).rcrb_m()
     assert_allclose(b4, b1 / 2, rtol=1e-12)
 
 
@@ -164,11 +176,13 @@ def test_anchored_below_anchorless_loewner(tiny_walker, rng):
     r0, _ = initial_states(tiny_walker, "osculating")
     links = plus_grid_links(tiny_walker)
     act = np.ones((1, links.shape[0]), bool)
-    F_free = per_satellite_fim(r0[None], links, act, GAMMA)
+    F_free = _fim(r0[None], links, act)
     r_gs = rng.normal(size=(1, 3, 3)) * 6.4e6
     trip = (np.zeros(6, int), np.array([0, 0, 4, 9, 9, 9]), np.array([0, 1, 2, 0, 1, 2]))
-    F_anch = F_free + per_satellite_fim(r0[None], links, np.zeros_like(act), GAMMA,
-                                        gs_visible=trip, r_gs_m=r_gs)
+    F_anch = _fim(r0[None], links, act, gs_visible=trip, r_gs=r_gs)
+    # the stations add their own information to the links'
+    assert_allclose(F_anch - F_free, _fim(r0[None], links, np.zeros_like(act),
+                                          gs_visible=trip, r_gs=r_gs), rtol=1e-12, atol=1e-15)
     C_free = np.linalg.inv(F_free[0])
     C_anch = np.linalg.inv(F_anch[0])
     assert np.linalg.eigvalsh(C_free - C_anch).min() > -1e-9 * np.abs(C_free).max()
@@ -180,8 +194,9 @@ def test_joint_fim_blocks_and_gauge_null_space(tiny_walker):
     r0, _ = initial_states(tiny_walker, "osculating")
     links = plus_grid_links(tiny_walker)
     n = tiny_walker.n_sats
-    J = joint_fim(r0, links, GAMMA).toarray()
-    F = per_satellite_fim(r0[None], links, np.ones((1, links.shape[0]), bool), GAMMA)[0]
+    act = np.ones((1, links.shape[0]), bool)
+    J = joint_fim(_model(r0[None], links, act), 0, r0).toarray()
+    F = _fim(r0[None], links, act)[0]
     # the diagonal blocks of the joint FIM are the paper's per-satellite FIMs
     for i in range(n):
         assert_allclose(J[3 * i:3 * i + 3, 3 * i:3 * i + 3], F[i], rtol=1e-13, atol=1e-15)
@@ -196,21 +211,26 @@ def test_joint_fim_blocks_and_gauge_null_space(tiny_walker):
 def test_identifiability_rank_matches_svd(tiny_walker, rng):
     r0, _ = initial_states(tiny_walker, "osculating")
     links = plus_grid_links(tiny_walker)
-    Jr = range_jacobian(r0, links)
+    Jr = range_jacobian(_model(r0[None], links, np.ones((1, links.shape[0]), bool)), 0, r0)
     info = identifiability(Jr)
     assert info["rank"] == np.linalg.matrix_rank(Jr.toarray())
     assert info["n_measurements"] == links.shape[0] == 40
     assert info["n_unknowns"] == 60
     # with stations: more rows than the 3 per satellite they can fix
     r_gs = rng.normal(size=(30, 3)) * 6.4e6
-    Jg = range_jacobian(r0, links, gs_pairs=(rng.integers(0, 20, 30), r_gs))
+    pairs = (np.zeros(30, int), rng.integers(0, 20, 30), np.arange(30))
+    Jg = range_jacobian(_model(r0[None], links, np.ones((1, links.shape[0]), bool),
+                               gs_visible=pairs, r_gs=r_gs[None]), 0, r0)
+    assert Jg.shape == (70, 60)
     assert identifiability(Jg)["rank"] == np.linalg.matrix_rank(Jg.toarray())
 
 
 def test_joint_instantaneous_starlink_not_identifiable(starlink):
     # 3168 ranges for 4752 unknowns: at least 1584 unobservable directions at any instant
     r0, _ = initial_states(starlink, "osculating")
-    info = identifiability(range_jacobian(r0, plus_grid_links(starlink)))
+    links = plus_grid_links(starlink)
+    model = _model(r0[None], links, np.ones((1, links.shape[0]), bool))
+    info = identifiability(range_jacobian(model, 0, r0))
     assert info["n_measurements"] == 3168
     assert info["n_unknowns"] == 4752
     assert info["rank"] == 3168

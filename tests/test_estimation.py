@@ -14,12 +14,7 @@ from dyncrb.bounds.joint import joint_pcrb_dense, step_transition_matrices
 from dyncrb.bounds.pcrb import white_acceleration_q
 from dyncrb.estimation.ekf import JointEKF, LocalEKF, joseph_update, propagate_step
 from dyncrb.estimation.factor_graph import batch_smoother_q0
-from dyncrb.measurement.simulate import (
-    simulate_measurements,
-    simulate_truth,
-    trial_generators,
-    true_ranges,
-)
+from dyncrb.measurement.simulate import simulate_truth, trial_generators
 from dyncrb.montecarlo.bounds import compute_bounds
 from dyncrb.montecarlo.problem import MonteCarloConfig, build_problem, trial_truth_and_measurements
 
@@ -46,10 +41,10 @@ def test_trial_streams_are_the_spawned_children():
 
 def test_range_noise_has_the_scheduled_sigma(small_problem):
     pb = small_problem()
-    s = pb.schedule
+    s = pb.model
     g = trial_generators(3, 0)
-    clean = true_ranges(s, pb.nominal.r_m)
-    m = simulate_measurements(s, pb.nominal.r_m, rng_isl=g["isl"], rng_gs=g["gs"])
+    clean = s.true_ranges(pb.nominal.r_m)
+    m = s.simulate(pb.nominal.r_m, rng_isl=g["isl"], rng_gs=g["gs"])
     res = (m.isl_m - clean.isl_m)[s.link_active]
     n = res.size
     assert n > 1000
@@ -61,7 +56,7 @@ def test_range_noise_has_the_scheduled_sigma(small_problem):
 
 
 def test_outages_drop_the_requested_fraction(small_problem):
-    base = small_problem().schedule
+    base = small_problem().model
     out = base.with_outages(0.3, rng=np.random.default_rng(1))
     n = base.n_measurements()
     kept = out.n_measurements() / n
@@ -93,8 +88,8 @@ def test_truth_kicks_have_the_process_noise_covariance(small_problem):
 def test_sparse_joseph_update_equals_filterpy(small_problem):
     pb = small_problem()
     _truth, meas, x0 = trial_truth_and_measurements(pb, 0)
-    a = JointEKF(pb.schedule, update_form="sparse")
-    b = JointEKF(pb.schedule, update_form="filterpy")
+    a = JointEKF(pb.model, update_form="sparse")
+    b = JointEKF(pb.model, update_form="filterpy")
     rng = np.random.default_rng(2)
     A = rng.standard_normal((a.dim_x, a.dim_x))
     P = A @ A.T + np.eye(a.dim_x)
@@ -129,7 +124,7 @@ def test_local_ekf_with_true_neighbours_has_the_per_satellite_pcrb(small_problem
     # the filter's covariance is the PCRB up to linearising at the estimate instead of the truth
     pb = small_problem(q_m2_s3=q)
     truth, meas, x0 = trial_truth_and_measurements(pb, 0)
-    rec = LocalEKF(pb.schedule, neighbours="truth", q_m2_s3=q).run(x0, pb.P0, meas,
+    rec = LocalEKF(pb.model, neighbours="truth", q_m2_s3=q).run(x0, pb.P0, meas,
                                                                      truth=truth)
     bound = compute_bounds(pb, ("per_satellite",))["per_satellite"]
     np.testing.assert_allclose(rec.trace_pos, bound, rtol=2e-3)
@@ -138,21 +133,21 @@ def test_local_ekf_with_true_neighbours_has_the_per_satellite_pcrb(small_problem
 def test_joint_ekf_covariance_is_the_joint_pcrb(small_problem):
     pb = small_problem(q_m2_s3=1e-6)
     truth, meas, x0 = trial_truth_and_measurements(pb, 1)
-    rec = JointEKF(pb.schedule, q_m2_s3=1e-6).run(x0, pb.P0, meas, truth=truth)
+    rec = JointEKF(pb.model, q_m2_s3=1e-6).run(x0, pb.P0, meas, truth=truth)
     bound = compute_bounds(pb, ("joint",))["joint"]
     # with errors of 50-500 m (this short span), the Jacobians at the estimate differ from
     # those at the truth enough to move the weakly observed directions by up to 4 % (measured,
     # also when starting from the true state); at the last epoch (33 m RMSE) they agree
     np.testing.assert_allclose(rec.trace_pos[-1], bound[-1], rtol=2e-3)
     np.testing.assert_allclose(rec.trace_pos, bound, rtol=0.1)
-    assert rec.dof == 6 * pb.schedule.n_sats
+    assert rec.dof == 6 * pb.model.n_sats
 
 
 def test_naive_local_ekf_diverges_but_true_neighbours_converge(small_problem):
     pb = small_problem()
     truth, meas, x0 = trial_truth_and_measurements(pb, 0)
-    naive = LocalEKF(pb.schedule, neighbours="naive").run(x0, pb.P0, meas, truth=truth)
-    ref = LocalEKF(pb.schedule, neighbours="truth").run(x0, pb.P0, meas, truth=truth)
+    naive = LocalEKF(pb.model, neighbours="naive").run(x0, pb.P0, meas, truth=truth)
+    ref = LocalEKF(pb.model, neighbours="truth").run(x0, pb.P0, meas, truth=truth)
     rmse_naive = np.sqrt(naive.pos_err2[-1].mean())
     rmse_ref = np.sqrt(ref.pos_err2[-1].mean())
     assert rmse_ref < 20.0
@@ -190,7 +185,7 @@ def test_gauss_newton_iterates_to_convergence():
 def test_batch_smoother_covariance_is_the_smoothing_bound(small_problem):
     pb = small_problem()
     truth, meas, x0 = trial_truth_and_measurements(pb, 2)
-    rec = batch_smoother_q0(pb.schedule, x0, pb.P0, meas, truth=truth)
+    rec = batch_smoother_q0(pb.model, x0, pb.P0, meas, truth=truth)
     bound = compute_bounds(pb, ("joint_smoothed",))["joint_smoothed"]
     np.testing.assert_allclose(rec.trace_pos, bound, rtol=2e-3)
     # one trial: the error is of the size of the bound, and its NEES of the size of the dof
@@ -200,24 +195,24 @@ def test_batch_smoother_covariance_is_the_smoothing_bound(small_problem):
 
 def test_smoothing_bound_equals_the_batch_information(small_problem):
     # brute force: the stacked information of all epochs' states, inverted
-    from dyncrb.bounds.joint import joint_information_dense, measurement_blocks
+    from dyncrb.bounds.joint import joint_information_dense
     from dyncrb.bounds.smoothing import joint_smoothing_bound
 
     pb = small_problem()
-    nom, s = pb.nominal, pb.schedule
+    nom = pb.nominal
     k_use = 6
+    s = pb.model.subset(epochs=np.arange(k_use)).without_stations()
     r = nom.r_m[:k_use]
     Phi = step_transition_matrices(nom.stm[:k_use])
     t = nom.t_s[:k_use]
-    act = s.link_active[:k_use]
     n = nom.n_sats
     q = 1e-6
     Q = white_acceleration_q(float(t[1] - t[0]), q)
     G = np.linalg.cholesky(Q)
     J0 = np.broadcast_to(np.linalg.inv(pb.P0), (n, 6, 6))
-    got = joint_smoothing_bound(t, r, Phi, s.links, act, 1 / s.sigma_m**2, G_sat=G, J0_diag=J0)
+    got = joint_smoothing_bound(s, r, Phi, G_sat=G, J0_diag=J0)
     d = 6 * n
-    D, L = measurement_blocks(r, s.links, act, 1 / s.sigma_m**2)
+    D, L = s.information_blocks(r)
     J = np.zeros((k_use * d, k_use * d))
     J[:d, :d] += joint_information_dense(np.array(J0), np.zeros((len(s.links), 6, 6)), s.links)
     Qi = np.kron(np.eye(n), np.linalg.inv(Q))
@@ -239,23 +234,19 @@ def test_smoothing_bound_equals_the_batch_information(small_problem):
     # prior), so the brute-force inverse itself is good to ~eps * cond = 1e-5
     np.testing.assert_allclose(got, ref, rtol=1e-5)
     # the checkpointed backward pass (segments of 2 epochs, recomputed) gives the same
-    low_mem = joint_smoothing_bound(t, r, Phi, s.links, act, 1 / s.sigma_m**2, G_sat=G,
-                                    J0_diag=J0, max_store_bytes=0)
+    low_mem = joint_smoothing_bound(s, r, Phi, G_sat=G, J0_diag=J0, max_store_bytes=0)
     np.testing.assert_allclose(low_mem, got, rtol=1e-10)
     # and at the last epoch it is the filtering PCRB
-    f = joint_pcrb_dense(t, r, nom.v_m_s[:k_use], Phi, s.links, act, 1 / s.sigma_m**2, G_sat=G,
-                         J0_diag=np.array(J0))
+    f = joint_pcrb_dense(s, r, nom.v_m_s[:k_use], Phi, G_sat=G, J0_diag=np.array(J0))
     np.testing.assert_allclose(got[-1], np.trace(f.cov[-1, :, :3, :3], axis1=-2, axis2=-1),
                                rtol=1e-8)
 
 
-def test_per_satellite_pcrb_input_is_the_schedule(small_problem):
-    # the bound used by the harness is the per-satellite PCRB of the schedule's ranges
+def test_per_satellite_pcrb_input_is_the_range_model(small_problem):
+    # the bound used by the harness is the per-satellite PCRB of the model's ranges
     pb = small_problem()
-    s = pb.schedule
-    fim = per_satellite_fim(pb.nominal.r_m, s.links, s.link_active, 1 / s.sigma_m**2,
-                            gs_visible=s.gs_visible, r_gs_m=s.r_gs_m,
-                            gamma_gs_per_m2=1 / s.sigma_gs_m**2)
+    s = pb.model
+    fim = per_satellite_fim(s, pb.nominal.r_m)
     b = per_satellite_pcrb(s.t_s, step_transition_matrices(pb.nominal.stm), fim,
                            J0=np.linalg.inv(pb.P0))
     np.testing.assert_allclose(compute_bounds(pb, ("per_satellite",))["per_satellite"],
@@ -267,7 +258,7 @@ def test_incremental_smoother_newest_state_has_the_joint_filtering_bound(small_p
 
     pb = small_problem(q_m2_s3=1e-6)
     truth, meas, x0 = trial_truth_and_measurements(pb, 0)
-    rec = incremental_smoother(pb.schedule, x0, pb.P0, meas, q_m2_s3=1e-6, truth=truth,
+    rec = incremental_smoother(pb.model, x0, pb.P0, meas, q_m2_s3=1e-6, truth=truth,
                                lag_epochs=4)
     bound = compute_bounds(pb, ("joint",))["joint"]
     # marginalised factors keep their old linearisation points; at 30 m errors the covariance
@@ -282,7 +273,7 @@ def test_incremental_smoother_refuses_deterministic_dynamics(small_problem):
     pb = small_problem()
     _, meas, x0 = trial_truth_and_measurements(pb, 0)
     with pytest.raises(ValueError, match="q > 0"):
-        incremental_smoother(pb.schedule, x0, pb.P0, meas, q_m2_s3=0.0)
+        incremental_smoother(pb.model, x0, pb.P0, meas, q_m2_s3=0.0)
 
 
 # --- the consistent decentralised filter (neighbourhood EKFs, covariance intersection) ---
@@ -305,8 +296,8 @@ def test_intersection_restart_bounds_any_joint_covariance(small_problem):
     from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
 
     pb = small_problem(anchored=False)
-    f = NeighbourhoodEKF(pb.schedule, self_weight=0.3, restart="intersection")
-    n = pb.schedule.n_sats
+    f = NeighbourhoodEKF(pb.model, self_weight=0.3, restart="intersection")
+    n = pb.model.n_sats
     members = np.concatenate([[0], f.table[0][f.table[0] >= 0]])
     rng = np.random.default_rng(11)
     for _ in range(20):
@@ -345,7 +336,7 @@ def test_fusion_restart_is_consistent_for_any_cross_correlation(small_problem):
     from dyncrb.estimation.neighbourhood import _STALE, NeighbourhoodEKF
 
     pb = small_problem(anchored=False)
-    f = NeighbourhoodEKF(pb.schedule, restart="fusion")
+    f = NeighbourhoodEKF(pb.model, restart="fusion")
     n, S = f.table.shape
     nbrs = f.table[0][f.table[0] >= 0]
     slots = np.flatnonzero(f.table[0] >= 0)
@@ -380,16 +371,16 @@ def test_one_window_of_a_linked_pair_is_the_centralised_ekf(small_problem):
     # two satellites, one link, no stations, no restart: each end's neighbourhood filter is the
     # joint EKF of the pair (up to the linear propagation of the copy's correction)
     from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
-    from dyncrb.measurement.simulate import make_schedule
 
     pb = small_problem(anchored=False, prior_sigma_m=100.0, prior_sigma_m_s=0.1)
-    s = pb.schedule
+    s = pb.model
     a = int(np.argmax(s.link_active.sum(axis=0)))
     pair = s.links[a]
-    sched = make_schedule(s.t_s, np.array([[0, 1]]), s.link_active[:, a:a + 1], 2, s.sigma_m)
+    sched = s.subset(sats=pair)
+    assert sched.links.tolist() == [[0, 1]]
     truth = pb.nominal.states()[:, pair]
     g = trial_generators(1, 0)
-    meas = simulate_measurements(sched, truth[..., :3], rng_isl=g["isl"], rng_gs=g["gs"])
+    meas = sched.simulate(truth[..., :3], rng_isl=g["isl"], rng_gs=g["gs"])
     x0 = truth[0] + g["prior"].standard_normal((2, 6)) * np.sqrt(np.diag(pb.P0))
     ref = JointEKF(sched).run(x0, pb.P0, meas, truth=truth)
     got = NeighbourhoodEKF(sched, window_epochs=10_000).run(x0, pb.P0, meas, truth=truth)
@@ -411,12 +402,12 @@ def test_consistent_local_filter_is_conservative_where_reff_is_not(small_problem
     nees, err0, err1, nees_reff = [], [], [], []
     for k in range(n_tr):
         truth, meas, x0 = trial_truth_and_measurements(pb, k)
-        rec = NeighbourhoodEKF(pb.schedule, window_epochs=5, restart=restart).run(
+        rec = NeighbourhoodEKF(pb.model, window_epochs=5, restart=restart).run(
             x0, pb.P0, meas, truth=truth)
         nees.append(rec.nees_pos)
         err0.append(rec.pos_err2[0].mean())
         err1.append(rec.pos_err2[-1].mean())
-        reff = LocalEKF(pb.schedule, neighbours="reff").run(x0, pb.P0, meas, truth=truth)
+        reff = LocalEKF(pb.model, neighbours="reff").run(x0, pb.P0, meas, truth=truth)
         nees_reff.append(reff.nees_pos[-1] / reff.dof_pos)
     dof = n_tr * rec.dof_pos
     # the NEES summed over trials at each epoch stays below its 99.9 % chi-square quantile
@@ -447,4 +438,4 @@ def test_local_ekf_points_to_the_consistent_filter(small_problem):
     from dyncrb._validation import ParameterError
 
     with pytest.raises(ParameterError, match="NeighbourhoodEKF"):
-        LocalEKF(small_problem().schedule, neighbours="consistent")
+        LocalEKF(small_problem().model, neighbours="consistent")

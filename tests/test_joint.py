@@ -23,14 +23,17 @@ from dyncrb.bounds.pcrb import (
     white_acceleration_factor,
 )
 from dyncrb.constellation import Constellation, WalkerShell, geodetic_to_ecef
+from dyncrb.measurement import RangeModel
 from dyncrb.propagation import initial_states, propagate_numerical
 from dyncrb.propagation.frames import ecef_to_inertial
 from dyncrb.topology import LinkConstraints, ground_visibility, link_mask, plus_grid_links
 
 GAMMA = 0.298605  # 1/m^2
+SIGMA = 1.0 / math.sqrt(GAMMA)  # m
 
 
 def _case(j2: float | None = None, duration_s: float = 1800.0, step_s: float = 60.0):
+    """Walker 100/10/1 over ``duration_s``; the anchorless range model with sigma SIGMA."""
     const = Constellation([WalkerShell(10, 10, 1, 550e3, math.radians(53.0))])
     r0, v0 = initial_states(const, "osculating")
     t = np.arange(0.0, duration_s, step_s)
@@ -38,7 +41,8 @@ def _case(j2: float | None = None, duration_s: float = 1800.0, step_s: float = 6
     tr = propagate_numerical(r0, v0, t, with_stm=True, **kw)
     links = plus_grid_links(const)
     act, _ = link_mask(tr.r_m, links, LinkConstraints())
-    return const, t, tr, step_transition_matrices(tr.stm), links, act
+    model = RangeModel.from_arrays(t, links, act, const.n_sats, SIGMA)
+    return const, t, tr, step_transition_matrices(tr.stm), model
 
 
 @pytest.fixture(scope="module")
@@ -48,22 +52,22 @@ def case():
 
 @pytest.fixture(scope="module")
 def stations(case):
-    _, t, tr, *_ = case
+    """The anchored range model of ``case``: six stations, 10 deg mask."""
+    _, t, tr, _, model = case
     lat = np.radians([40.0, -35.0, 10.0, 55.0, -20.0, 30.0])
     lon = np.radians([-100.0, 150.0, 20.0, -5.0, -60.0, 80.0])
     ecef = geodetic_to_ecef(lat, lon, np.zeros(6))
     up = ecef / np.linalg.norm(ecef, axis=1, keepdims=True)
     era = 7.292115e-5 * t
     vis = ground_visibility(tr.r_m, era, ecef, up, elevation_mask_rad=math.radians(10.0))
-    return vis, ecef_to_inertial(ecef, era)
+    return RangeModel.from_arrays(t, model.links, model.link_active, model.n_sats, SIGMA,
+                                  gs_visible=vis, r_gs_m=ecef_to_inertial(ecef, era))
 
 
 def test_sparse_equals_dense_anchored(case, stations):
-    const, t, tr, Phi, links, act = case
-    vis, r_gs = stations
-    kw = {"gs_visible": vis, "r_gs_m": r_gs}
-    sp = joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA, **kw)
-    de = joint_pcrb_dense(t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA, **kw)
+    const, _t, tr, Phi, _ = case
+    sp = joint_pcrb_sparse(const, stations, tr.r_m, tr.v_m_s, Phi)
+    de = joint_pcrb_dense(stations, tr.r_m, tr.v_m_s, Phi)
     assert np.array_equal(sp.singular, de.singular)
     ok = ~sp.singular
     assert ok.sum() > 20
@@ -72,40 +76,36 @@ def test_sparse_equals_dense_anchored(case, stations):
 
 
 def test_sparse_equals_dense_anchorless_gauge(case):
-    const, t, tr, Phi, links, act = case
-    sp = joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA,
-                           gauge="rotation_z")
-    de = joint_pcrb_dense(t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA, gauge="rotation_z")
+    const, _t, tr, Phi, model = case
+    sp = joint_pcrb_sparse(const, model, tr.r_m, tr.v_m_s, Phi, gauge="rotation_z")
+    de = joint_pcrb_dense(model, tr.r_m, tr.v_m_s, Phi, gauge="rotation_z")
     ok = ~sp.singular & ~de.singular
     assert ok[-10:].all()
     # the weak x/y-rotation modes (scaled eigenvalues ~1e-10 of the largest) cost digits:
     # both paths agree to the conditioning, ~1e-5
     assert_allclose(sp.position_rcrb_m()[ok], de.position_rcrb_m()[ok], rtol=1e-4)
     # without a gauge the anchorless absolute bound is infinite (rotation about z)
-    sp0 = joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA)
+    sp0 = joint_pcrb_sparse(const, model, tr.r_m, tr.v_m_s, Phi)
     assert sp0.singular.all()
     assert np.isinf(sp0.position_rcrb_m()).all()
 
 
 def test_sparse_rejects_a_weak_mode_as_gauge(case):
-    const, t, tr, Phi, links, act = case
+    const, _t, tr, Phi, model = case
     with pytest.raises(ParameterError, match="not a gauge"):
-        joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA,
-                          gauge="rotations")
+        joint_pcrb_sparse(const, model, tr.r_m, tr.v_m_s, Phi, gauge="rotations")
 
 
 @pytest.mark.parametrize("q", [0.0, 1e-10])
 def test_joint_bound_dominates_per_satellite_bound(case, stations, q):
     # Loewner order on every satellite's position block: neighbours known is optimistic
-    const, t, tr, Phi, links, act = case
-    vis, r_gs = stations
+    const, t, tr, Phi, _ = case
     G = white_acceleration_factor(60.0, q)
-    F = per_satellite_fim(tr.r_m, links, act, GAMMA, gs_visible=vis, r_gs_m=r_gs)
+    F = per_satellite_fim(stations, tr.r_m)
     P0 = np.diag([1e6] * 3 + [1.0] * 3)  # 1 km, 1 m/s prior
     J0 = np.broadcast_to(information_from_covariance(P0), (const.n_sats, 6, 6))
     ps = per_satellite_pcrb(t, Phi, F, G=G, J0=J0)
-    de = joint_pcrb_dense(t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA, G_sat=G, gs_visible=vis,
-                          r_gs_m=r_gs, J0_diag=J0)
+    de = joint_pcrb_dense(stations, tr.r_m, tr.v_m_s, Phi, G_sat=G, J0_diag=J0)
     for k in (5, 15, len(t) - 1):
         diff = de.cov[k, :, :3, :3] - ps.cov[k, :, :3, :3]
         scale = np.abs(de.cov[k, :, :3, :3]).max()
@@ -114,33 +114,33 @@ def test_joint_bound_dominates_per_satellite_bound(case, stations, q):
 
 
 def test_anchored_below_anchorless_per_satellite(case, stations):
-    _const, t, tr, Phi, links, act = case
-    vis, r_gs = stations
-    free = per_satellite_pcrb(t, Phi, per_satellite_fim(tr.r_m, links, act, GAMMA))
-    anch = per_satellite_pcrb(t, Phi, per_satellite_fim(tr.r_m, links, act, GAMMA,
-                                                        gs_visible=vis, r_gs_m=r_gs))
+    _const, t, tr, Phi, model = case
+    free = per_satellite_pcrb(t, Phi, per_satellite_fim(model, tr.r_m))
+    anch = per_satellite_pcrb(t, Phi, per_satellite_fim(stations, tr.r_m))
     ok = ~free.singular & ~anch.singular
     d = free.cov[ok] - anch.cov[ok]
     assert np.linalg.eigvalsh(d).min() > -1e-8 * np.abs(free.cov[ok]).max()
 
 
 def test_bound_falls_as_gamma_grows(case):
-    const, t, tr, Phi, links, act = case
+    const, t, tr, Phi, model = case
     b = []
     for g in (GAMMA, 4 * GAMMA):
-        b.append(joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, g,
+        m = RangeModel.from_arrays(t, model.links, model.link_active, model.n_sats,
+                                   1.0 / math.sqrt(g))
+        b.append(joint_pcrb_sparse(const, m, tr.r_m, tr.v_m_s, Phi,
                                    gauge="rotation_z").position_rcrb_m()[-1])
     # Q = 0 and a flat prior: J is proportional to gamma, the bound to 1/sqrt(gamma)
     assert_allclose(b[1], b[0] / 2, rtol=1e-4)
     G = white_acceleration_factor(60.0, 1e-10)
-    F1 = per_satellite_fim(tr.r_m, links, act, GAMMA)
+    F1 = per_satellite_fim(model, tr.r_m)
     p1 = per_satellite_pcrb(t, Phi, F1, G=G).position_rcrb_m()[-1]
     p2 = per_satellite_pcrb(t, Phi, 4 * F1, G=G).position_rcrb_m()[-1]
     assert np.all(p2 < p1)
 
 
 def test_no_measurements_gives_propagated_prior(case):
-    const, t, tr, Phi, _links, _act = case
+    const, t, tr, Phi, _model = case
     P0 = np.diag([1e4, 2e4, 3e4, 1.0, 2.0, 0.5])
     zero = np.zeros((t.size, const.n_sats, 3, 3))
     ps = per_satellite_pcrb(t, Phi, zero, J0=information_from_covariance(P0))
@@ -158,8 +158,8 @@ def test_no_measurements_gives_propagated_prior(case):
 def test_gauge_modes_over_one_orbit(j2, n_weak, expect):
     # anchorless, one orbit: with J2 the weakest mode is the rotation about z; with two-body
     # dynamics the three weakest span all three rotations; translations are observable
-    const, t, tr, Phi, links, act = _case(j2=j2, duration_s=5730.0, step_s=60.0)
-    jb = joint_pcrb_sparse(const, t, tr.r_m, tr.v_m_s, Phi, links, act, GAMMA,
+    const, _t, tr, Phi, model = _case(j2=j2, duration_s=5730.0, step_s=60.0)
+    jb = joint_pcrb_sparse(const, model, tr.r_m, tr.v_m_s, Phi,
                            gauge="rotation_z" if n_weak == 1 else "rotations",
                            keep_final_information=True)
     ga = gauge_analysis(jb.final_information, tr.r_m[-1], tr.v_m_s[-1])

@@ -10,6 +10,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from dyncrb._validation import ParameterError
+from dyncrb.bounds.fim import per_satellite_fim
 from dyncrb.measurement import RangeModel, range_geometry
 
 SIGMA = 1.83  # m
@@ -81,7 +82,7 @@ def test_jacobian_rows_match_central_differences(model):
 def test_per_satellite_fim_is_the_diagonal_of_the_joint_fim(model):
     m, r = model
     n = m.n_sats
-    F = m.position_fim(r)
+    F = per_satellite_fim(m, r)
     assert F.shape == (m.n_times, n, 3, 3)
     D, L = m.information_blocks(r)
     assert_array_equal(D, F)

@@ -1,4 +1,4 @@
-"""Fisher information of time-of-arrival ranges.
+"""Fisher information of time-of-arrival ranges (of a :class:`~dyncrb.measurement.RangeModel`).
 
 For a range ``d_ij = ||x_i - x_j||`` with noise variance ``1/gamma`` the Fisher information on
 the two positions is ``gamma u u^T`` on each diagonal block and ``-gamma u u^T`` off the
@@ -18,43 +18,21 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from dyncrb._typing import BoolArray, FloatArray, IntArray
-from dyncrb._validation import check_range
+from dyncrb._typing import FloatArray
+from dyncrb.measurement.model import RangeModel
 
 
-def _unit(d: FloatArray) -> FloatArray:
-    return d / np.linalg.norm(d, axis=-1, keepdims=True)
-
-
-def per_satellite_fim(
-    r_m: FloatArray,
-    links: IntArray,
-    active: BoolArray,
-    gamma_per_m2: float,
-    *,
-    gs_visible: tuple[IntArray, IntArray, IntArray] | None = None,
-    r_gs_m: FloatArray | None = None,
-    gamma_gs_per_m2: float | None = None,
-    chunk: int = 64,
-) -> FloatArray:
-    """The paper's per-satellite 3x3 FIM (neighbours' and stations' positions known).
+def per_satellite_fim(model: RangeModel, r_m: FloatArray, *, chunk: int = 64) -> FloatArray:
+    """The paper's per-satellite 3x3 FIM at every epoch (neighbours' and stations' positions
+    known): :meth:`RangeModel.position_fim <dyncrb.measurement.model.RangeModel.position_fim>`.
 
     Parameters
     ----------
+    model : RangeModel
+        The ranges taken (links, stations) and their noise; ``model.without_stations()`` for
+        the anchorless bound.
     r_m : ndarray, shape (n_times, n_sats, 3)
-        Satellite positions [m].
-    links : ndarray of int, shape (n_links, 2)
-        Candidate inter-satellite links.
-    active : ndarray of bool, shape (n_times, n_links)
-        Which links measure at each epoch.
-    gamma_per_m2 : float
-        ``1 / sigma^2`` of an inter-satellite range [1/m^2] (> 0).
-    gs_visible : tuple of int arrays, optional
-        ``(t_idx, sat_idx, gs_idx)`` of visible station-satellite pairs (anchored case).
-    r_gs_m : ndarray, shape (n_times, n_gs, 3), optional
-        Station positions in the propagation frame [m].
-    gamma_gs_per_m2 : float, optional
-        Gamma of a station range; default ``gamma_per_m2``.
+        Satellite positions [m] at the model's epochs.
     chunk : int
         Epochs per block (memory ~ ``chunk * n_links * 9`` floats).
 
@@ -66,101 +44,39 @@ def per_satellite_fim(
     .. math::
 
         \\mathbf F_i = \\gamma \\sum_{j \\in H(i)} \\mathbf u_{ij} \\mathbf u_{ij}^T
+            + \\gamma_{gs} \\sum_{g \\in G(i)} \\mathbf u_{ig} \\mathbf u_{ig}^T
     """
-    g = check_range("gamma_per_m2", gamma_per_m2, low=0.0, low_inclusive=False,
-                    unit="1/m^2")
-    n_t, n, _ = r_m.shape
-    L = links.shape[0]
-    M = sp.csr_matrix(
-        (np.ones(2 * L), (links.T.ravel(), np.tile(np.arange(L), 2))), shape=(n, L)
-    )
-    F = np.empty((n_t, n, 9))
-    for t0 in range(0, n_t, chunk):
-        sl = slice(t0, min(t0 + chunk, n_t))
-        u = _unit(r_m[sl, links[:, 1]] - r_m[sl, links[:, 0]])
-        outer = (u[..., :, None] * u[..., None, :]).reshape(-1, L, 9)
-        outer *= active[sl, :, None]
-        k = outer.shape[0]
-        X = outer.transpose(1, 0, 2).reshape(L, k * 9)
-        F[sl] = (M @ X).reshape(n, k, 9).transpose(1, 0, 2)
-    F *= g
-    if gs_visible is not None and len(gs_visible[0]):
-        if r_gs_m is None:
-            raise ValueError("r_gs_m is required with gs_visible")
-        gg = g if gamma_gs_per_m2 is None else check_range(
-            "gamma_gs_per_m2", gamma_gs_per_m2, low=0.0, low_inclusive=False, unit="1/m^2")
-        ti, si, gi = gs_visible
-        u = _unit(r_m[ti, si] - r_gs_m[ti, gi])
-        outer = (u[:, :, None] * u[:, None, :]).reshape(-1, 9)
-        flat = ti * n + si
-        add = np.stack(
-            [np.bincount(flat, weights=outer[:, c], minlength=n_t * n) for c in range(9)], -1
-        )
-        F += gg * add.reshape(n_t, n, 9)
-    return F.reshape(n_t, n, 3, 3)
+    return model.position_fim(r_m, chunk=chunk)
 
 
-def range_jacobian(
-    r_m: FloatArray,
-    links: IntArray,
-    *,
-    gs_pairs: tuple[IntArray, FloatArray] | None = None,
-) -> sp.csr_matrix:
-    """Jacobian of all ranges at one epoch w.r.t. all satellite positions (sparse).
+def range_jacobian(model: RangeModel, k: int, r_m: FloatArray) -> sp.csr_matrix:
+    """Jacobian of the ranges of epoch ``k`` w.r.t. all satellite positions (sparse).
 
     Parameters
     ----------
+    model : RangeModel
+    k : int
+        Epoch index.
     r_m : ndarray, shape (n_sats, 3)
-        Positions [m] at one epoch.
-    links : ndarray of int, shape (n_links, 2)
-        Active inter-satellite links.
-    gs_pairs : (sat_idx, r_gs_m), optional
-        Satellite index (n_gs_links,) and station position (n_gs_links, 3) of each station range.
+        Positions [m] at that epoch.
 
     Returns
     -------
-    scipy.sparse.csr_matrix, shape (n_links + n_gs_links, 3 n_sats)
-        Row k holds ``u^T`` at satellite i's columns and ``-u^T`` at j's (satellite-major).
+    scipy.sparse.csr_matrix, shape (n_links_k + n_gs_k, 3 n_sats)
+        Active links first (row: ``u^T`` at satellite i's columns and ``-u^T`` at j's,
+        ``u = (r_i - r_j) / d``), then the epoch's station ranges (``u^T`` at the satellite);
+        satellite-major columns.
     """
-    n = r_m.shape[0]
-    u = _unit(r_m[links[:, 0]] - r_m[links[:, 1]])
-    L = links.shape[0]
-    rows = [np.repeat(np.arange(L), 3)] * 2
-    cols = [(3 * links[:, 0, None] + np.arange(3)).ravel(),
-            (3 * links[:, 1, None] + np.arange(3)).ravel()]
-    vals = [u.ravel(), -u.ravel()]
-    m = L
-    if gs_pairs is not None and len(gs_pairs[0]):
-        s_idx, r_gs = gs_pairs
-        ug = _unit(r_m[s_idx] - r_gs)
-        rows.append(np.repeat(L + np.arange(len(s_idx)), 3))
-        cols.append((3 * np.asarray(s_idx)[:, None] + np.arange(3)).ravel())
-        vals.append(ug.ravel())
-        m += len(s_idx)
-    return sp.csr_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(m, 3 * n)
-    )
+    return model.jacobian(k, r_m)
 
 
-def joint_fim(
-    r_m: FloatArray,
-    links: IntArray,
-    gamma_per_m2: float,
-    *,
-    gs_pairs: tuple[IntArray, FloatArray] | None = None,
-    gamma_gs_per_m2: float | None = None,
-) -> sp.csr_matrix:
-    """Joint FIM of all satellite positions at one epoch, ``J^T W J`` (sparse, 3n x 3n).
+def joint_fim(model: RangeModel, k: int, r_m: FloatArray) -> sp.csr_matrix:
+    """Joint FIM of all satellite positions at epoch ``k``, ``J^T W J`` (sparse, 3n x 3n).
 
-    See :func:`range_jacobian` for the arguments; ``W`` is ``gamma`` on link rows and
-    ``gamma_gs`` on station rows.
+    See :func:`range_jacobian`; ``W`` is ``gamma`` on link rows and ``gamma_gs`` on station
+    rows.
     """
-    g = check_range("gamma_per_m2", gamma_per_m2, low=0.0, low_inclusive=False, unit="1/m^2")
-    gg = g if gamma_gs_per_m2 is None else gamma_gs_per_m2
-    J = range_jacobian(r_m, links, gs_pairs=gs_pairs)
-    w = np.full(J.shape[0], g)
-    w[links.shape[0]:] = gg
-    return (J.T @ sp.diags(w) @ J).tocsr()
+    return model.joint_fim(k, r_m)
 
 
 def identifiability(J: sp.spmatrix, *, rtol: float = 1e-12) -> dict[str, int]:

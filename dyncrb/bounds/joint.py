@@ -37,42 +37,21 @@ from scipy.linalg import qr, solve_triangular
 from dyncrb._typing import BoolArray, FloatArray, IntArray
 from dyncrb._validation import ParameterError
 from dyncrb.bounds.banded import CyclicBlockTridiagonal, NotPositiveDefiniteError
-from dyncrb.bounds.fim import per_satellite_fim
 from dyncrb.bounds.pcrb import covariance_bound
 from dyncrb.constellation.walker import Constellation
+from dyncrb.measurement.model import RangeModel
 
 GAUGES = ("none", "rotation_z", "rotations")
 
 
-def _unit(d: FloatArray) -> FloatArray:
-    return d / np.linalg.norm(d, axis=-1, keepdims=True)
-
-
-def link_information_blocks(
-    r_m: FloatArray, links: IntArray, active: BoolArray, gamma_per_m2: float
-) -> FloatArray:
-    """Off-diagonal position blocks ``-gamma u u^T`` of every link, shape (n_t, n_links, 3, 3)."""
-    u = _unit(r_m[:, links[:, 1]] - r_m[:, links[:, 0]])
-    return -gamma_per_m2 * active[..., None, None] * (u[..., :, None] * u[..., None, :])
-
-
-def measurement_blocks(
-    r_m: FloatArray, links: IntArray, active: BoolArray, gamma_per_m2: float,
-    gs_visible: tuple[IntArray, IntArray, IntArray] | None = None,
-    r_gs_m: FloatArray | None = None, gamma_gs_per_m2: float | None = None,
-) -> tuple[FloatArray, FloatArray]:
-    """Position blocks of the joint range information at every epoch.
-
-    Returns
-    -------
-    D : ndarray, shape (n_t, n_sats, 3, 3)
-        Diagonal blocks: the paper's per-satellite FIM (links and visible stations).
-    L : ndarray, shape (n_t, n_links, 3, 3)
-        Off-diagonal blocks ``-gamma u u^T`` of every link ``(i, j)``.
-    """
-    D = per_satellite_fim(r_m, links, active, gamma_per_m2, gs_visible=gs_visible,
-                          r_gs_m=r_gs_m, gamma_gs_per_m2=gamma_gs_per_m2)
-    return D, link_information_blocks(r_m, links, active, gamma_per_m2)
+def _check_states(model: RangeModel, r_m: FloatArray, v_m_s: FloatArray, Phi: FloatArray
+                  ) -> None:
+    n_t, n = model.n_times, model.n_sats
+    for name, a, shape in (("r_m", r_m, (n_t, n, 3)), ("v_m_s", v_m_s, (n_t, n, 3)),
+                           ("Phi", Phi, (n_t - 1, n, 6, 6))):
+        if np.shape(a) != shape:
+            raise ParameterError(f"{name} has shape {np.shape(a)}; expected {shape} for the "
+                                 f"model's {n_t} epochs and {n} satellites")
 
 
 def gauge_modes(r_m: FloatArray, v_m_s: FloatArray, gauge: str) -> FloatArray:
@@ -273,17 +252,11 @@ def step_transition_matrices(stm: FloatArray) -> FloatArray:
 
 def joint_pcrb_sparse(
     constellation: Constellation,
-    t_s: FloatArray,
+    model: RangeModel,
     r_m: FloatArray,
     v_m_s: FloatArray,
     Phi: FloatArray,
-    links: IntArray,
-    link_active: BoolArray,
-    gamma_per_m2: float,
     *,
-    gs_visible: tuple[IntArray, IntArray, IntArray] | None = None,
-    r_gs_m: FloatArray | None = None,
-    gamma_gs_per_m2: float | None = None,
     J0_diag: FloatArray | None = None,
     gauge: str = "none",
     progress: Any = None,
@@ -295,15 +268,13 @@ def joint_pcrb_sparse(
     ----------
     constellation : Constellation
         A single Walker shell with links between adjacent planes only (+grid).
-    t_s : ndarray, shape (n_t,)
+    model : RangeModel
+        The ranges taken at the model's epochs ``model.t_s`` (``model.without_stations()`` for
+        the anchorless case) and their noise.
     r_m, v_m_s : ndarray, shape (n_t, n, 3)
-        True states [m, m/s].
+        True states [m, m/s] at the model's epochs.
     Phi : ndarray, shape (n_t - 1, n, 6, 6)
         Per-satellite STMs from epoch k to k + 1 (:func:`step_transition_matrices`).
-    links, link_active, gamma_per_m2 :
-        Inter-satellite ranges (see :func:`dyncrb.bounds.fim.per_satellite_fim`).
-    gs_visible, r_gs_m, gamma_gs_per_m2 :
-        Station ranges (anchored case); omit for anchorless.
     J0_diag : ndarray, shape (n, 6, 6), optional
         Block-diagonal prior information at t_0 (independent satellites); default flat (0).
     gauge : {"none", "rotation_z", "rotations"}
@@ -319,25 +290,21 @@ def joint_pcrb_sparse(
     """
     from threadpoolctl import threadpool_limits
 
-    layout = _PlaneLayout(constellation, links)
+    _check_states(model, r_m, v_m_s, Phi)
+    layout = _PlaneLayout(constellation, model.links)
     with threadpool_limits(limits=1, user_api="blas"):
         # many small (6S x 6S) BLAS calls: a multi-threaded BLAS spends more time waking its
         # threads than computing (measured 15x slower on 2 cores)
-        return _joint_pcrb_sparse(layout, t_s, r_m, v_m_s, Phi, links, link_active,
-                                  gamma_per_m2, gs_visible, r_gs_m, gamma_gs_per_m2, J0_diag,
-                                  gauge, progress, keep_final_information)
+        return _joint_pcrb_sparse(layout, model, r_m, v_m_s, Phi, J0_diag, gauge, progress,
+                                  keep_final_information)
 
 
-def _joint_pcrb_sparse(layout: _PlaneLayout, t_s: FloatArray, r_m: FloatArray,
-                       v_m_s: FloatArray, Phi: FloatArray, links: IntArray,
-                       link_active: BoolArray, gamma_per_m2: float,
-                       gs_visible: tuple[IntArray, IntArray, IntArray] | None,
-                       r_gs_m: FloatArray | None, gamma_gs_per_m2: float | None,
-                       J0_diag: FloatArray | None, gauge: str, progress: Any,
-                       keep_final_information: bool) -> JointBound:
+def _joint_pcrb_sparse(layout: _PlaneLayout, model: RangeModel, r_m: FloatArray,
+                       v_m_s: FloatArray, Phi: FloatArray, J0_diag: FloatArray | None,
+                       gauge: str, progress: Any, keep_final_information: bool) -> JointBound:
     n_t, n = r_m.shape[:2]
-    D_meas, L_meas = measurement_blocks(r_m, links, link_active, gamma_per_m2, gs_visible,
-                                        r_gs_m, gamma_gs_per_m2)
+    t_s, links = model.t_s, model.links
+    D_meas, L_meas = model.information_blocks(r_m)
     D = np.zeros((n, 6, 6)) if J0_diag is None else np.array(J0_diag, dtype=float)
     L = np.zeros((links.shape[0], 6, 6))
     cov = np.full((n_t, n, 6, 6), np.inf)
@@ -370,8 +337,8 @@ def _joint_pcrb_sparse(layout: _PlaneLayout, t_s: FloatArray, r_m: FloatArray,
         if progress is not None:
             progress(k + 1, n_t)
     final = joint_information_dense(D, L, links) if keep_final_information else None
-    return JointBound(t_s=np.asarray(t_s, dtype=float), cov=cov, gauge=gauge,
-                      singular=singular, final_information=final)
+    return JointBound(t_s=t_s, cov=cov, gauge=gauge, singular=singular,
+                      final_information=final)
 
 
 def joint_information_dense(
@@ -389,7 +356,8 @@ def joint_information_dense(
 
 def position_information_dense(D: FloatArray, L: FloatArray, links: IntArray) -> FloatArray:
     """Dense 6n x 6n information of one epoch's ranges from its position blocks ``D``
-    (n, 3, 3) and ``L`` (n_links, 3, 3) (:func:`measurement_blocks` at that epoch)."""
+    (n, 3, 3) and ``L`` (n_links, 3, 3)
+    (:meth:`~dyncrb.measurement.model.RangeModel.information_blocks` at that epoch)."""
     Dm = np.zeros((D.shape[0], 6, 6))
     Dm[:, :3, :3] = D
     Lm = np.zeros((links.shape[0], 6, 6))
@@ -398,18 +366,12 @@ def position_information_dense(D: FloatArray, L: FloatArray, links: IntArray) ->
 
 
 def joint_pcrb_dense(
-    t_s: FloatArray,
+    model: RangeModel,
     r_m: FloatArray,
     v_m_s: FloatArray,
     Phi: FloatArray,
-    links: IntArray,
-    link_active: BoolArray,
-    gamma_per_m2: float,
     *,
     G_sat: FloatArray | None = None,
-    gs_visible: tuple[IntArray, IntArray, IntArray] | None = None,
-    r_gs_m: FloatArray | None = None,
-    gamma_gs_per_m2: float | None = None,
     J0_diag: FloatArray | None = None,
     gauge: str = "none",
     progress: Any = None,
@@ -424,9 +386,10 @@ def joint_pcrb_dense(
     unobservable); unlike the sparse path this also accepts weak, not exactly null, modes
     (e.g. ``"rotations"`` with J2: the bound on the constellation's shape).
     """
+    _check_states(model, r_m, v_m_s, Phi)
     n_t, n = r_m.shape[:2]
-    D_meas, L_meas = measurement_blocks(r_m, links, link_active, gamma_per_m2, gs_visible,
-                                        r_gs_m, gamma_gs_per_m2)
+    links = model.links
+    D_meas, L_meas = model.information_blocks(r_m)
     D0 = np.zeros((n, 6, 6)) if J0_diag is None else np.asarray(J0_diag, dtype=float)
     J = joint_information_dense(D0, np.zeros((links.shape[0], 6, 6)), links)
     cov = np.full((n_t, n, 6, 6), np.inf)
@@ -451,8 +414,8 @@ def joint_pcrb_dense(
             cov[k] = Pb[idx, :, idx, :]
         if progress is not None:
             progress(k + 1, n_t)
-    return JointBound(t_s=np.asarray(t_s, dtype=float), cov=cov, gauge=gauge,
-                      singular=singular, final_information=J)
+    return JointBound(t_s=model.t_s, cov=cov, gauge=gauge, singular=singular,
+                      final_information=J)
 
 
 def _predict_dense_blockdiag(J: FloatArray, Phi: FloatArray | None, G_sat: FloatArray | None
@@ -492,8 +455,6 @@ __all__ = [
     "joint_information_dense",
     "joint_pcrb_dense",
     "joint_pcrb_sparse",
-    "link_information_blocks",
-    "measurement_blocks",
     "position_information_dense",
     "rayleigh_quotient_scaled",
     "rigid_modes",

@@ -32,14 +32,14 @@ from collections.abc import Callable
 import numpy as np
 from scipy.linalg import solve_triangular
 
-from dyncrb._typing import BoolArray, FloatArray, IntArray
+from dyncrb._typing import FloatArray
 from dyncrb.bounds.joint import (
     _predict_dense_blockdiag,
     joint_information_dense,
-    measurement_blocks,
     position_information_dense,
 )
 from dyncrb.bounds.pcrb import covariance_bound
+from dyncrb.measurement.model import RangeModel
 
 
 def _congruence_blockdiag(M: FloatArray, Phi: FloatArray) -> FloatArray:
@@ -116,24 +116,19 @@ def _deterministic_pass(n_t: int, n: int, Phi: FloatArray, Jm: Callable[[int], F
 
 
 def joint_smoothing_bound(
-    t_s: FloatArray,
+    model: RangeModel,
     r_m: FloatArray,
     Phi: FloatArray,
-    links: IntArray,
-    link_active: BoolArray,
-    gamma_per_m2: float,
     *,
     G_sat: FloatArray | None = None,
-    gs_visible: tuple[IntArray, IntArray, IntArray] | None = None,
-    r_gs_m: FloatArray | None = None,
-    gamma_gs_per_m2: float | None = None,
     J0_diag: FloatArray | None = None,
     max_store_bytes: int = 2**32,
 ) -> FloatArray:
     """``tr P_pos`` [m^2] of the joint smoothing bound, shape (n_t, n_sats).
 
-    Parameters as :func:`dyncrb.bounds.joint.joint_pcrb_dense`, and ``max_store_bytes`` as
-    :func:`smoothed_information_pass`; ``inf`` where the smoothed information is singular.
+    Parameters as :func:`dyncrb.bounds.joint.joint_pcrb_dense` (the ranges of ``model`` at
+    positions ``r_m`` (n_t, n, 3), STMs ``Phi`` (n_t - 1, n, 6, 6)), and ``max_store_bytes``
+    as :func:`smoothed_information_pass`; ``inf`` where the smoothed information is singular.
     """
     n_t, n = r_m.shape[:2]
     out = np.full((n_t, n), np.inf)
@@ -142,38 +137,32 @@ def joint_smoothing_bound(
     def record(k: int, _J: FloatArray, P_pos: FloatArray) -> None:
         out[k] = np.trace(P_pos.reshape(n, 3, n, 3)[idx, :, idx, :], axis1=-2, axis2=-1)
 
-    smoothed_information_pass(r_m, Phi, links, link_active, gamma_per_m2, record, G_sat=G_sat,
-                              gs_visible=gs_visible, r_gs_m=r_gs_m,
-                              gamma_gs_per_m2=gamma_gs_per_m2, J0_diag=J0_diag,
+    smoothed_information_pass(model, r_m, Phi, record, G_sat=G_sat, J0_diag=J0_diag,
                               max_store_bytes=max_store_bytes)
     return out
 
 
 def smoothed_information_pass(
+    model: RangeModel,
     r_m: FloatArray,
     Phi: FloatArray,
-    links: IntArray,
-    link_active: BoolArray,
-    gamma_per_m2: float,
     on_epoch: Callable[[int, FloatArray, FloatArray], None],
     *,
     G_sat: FloatArray | None = None,
-    gs_visible: tuple[IntArray, IntArray, IntArray] | None = None,
-    r_gs_m: FloatArray | None = None,
-    gamma_gs_per_m2: float | None = None,
     J0_diag: FloatArray | None = None,
     max_store_bytes: int = 2**32,
 ) -> None:
     """Call ``on_epoch(k, J_s, P_pos)`` with the smoothed information ``J_{k|N}`` (6n x 6n)
     and its position marginal ``[J_{k|N}^{-1}]_rr`` (3n x 3n, :func:`position_marginal`) at
-    every epoch where it is not singular (Jacobians at ``r_m`` and ``Phi``).
+    every epoch where it is not singular (the ranges of ``model``, Jacobians at ``r_m``
+    (n_t, n, 3) and ``Phi`` (n_t - 1, n, 6, 6)).
 
     ``max_store_bytes``: memory for the backward matrices of every epoch; above it, the
     backward pass is checkpointed and recomputed (see the module docstring).
     """
     n_t, n = r_m.shape[:2]
-    D, L = measurement_blocks(r_m, links, link_active, gamma_per_m2, gs_visible, r_gs_m,
-                              gamma_gs_per_m2)
+    links = model.links
+    D, L = model.information_blocks(r_m)
 
     def Jm(k: int) -> FloatArray:
         return position_information_dense(D[k], L[k], links)

@@ -46,9 +46,9 @@ def _window_run(scenario: Scenario, n_epochs: int, q_m2_s3: float) -> dict[str, 
     rss0 = _peak_rss_mib()
     t0 = time.perf_counter()
     if q_m2_s3 == 0.0:
-        rec = batch_smoother_q0(pb.schedule, x0, pb.P0, meas, truth=None, covariance=False)
+        rec = batch_smoother_q0(pb.model, x0, pb.P0, meas, truth=None, covariance=False)
     else:
-        rec = batch_smoother_spacetime(pb.schedule, x0, pb.P0, meas, q_m2_s3=q_m2_s3,
+        rec = batch_smoother_spacetime(pb.model, x0, pb.P0, meas, q_m2_s3=q_m2_s3,
                                        truth=None, covariance=False)
     wall = time.perf_counter() - t0
     err = rec.x - truth

@@ -7,7 +7,9 @@ integrates the two-body + J2 flow from the current estimate over one step (DOP85
 propagator of the bounds) together with its state-transition matrix ``Phi``, and adds the
 white-acceleration process noise ``Q`` (:func:`~dyncrb.bounds.pcrb.white_acceleration_q`).
 The ranges are ``h = ||r_i - p||`` with ``p`` a neighbour's or a station's position; the
-Jacobian row is ``[u^T, 0]`` with ``u = (r_i - p) / h``.  Covariance updates use the Joseph form
+Jacobian row is ``[u^T, 0]`` with ``u = (r_i - p) / h`` (the range model of
+:mod:`dyncrb.measurement.model`: :func:`~dyncrb.measurement.model.range_geometry` and
+:meth:`~dyncrb.measurement.model.RangeModel.range_rows`).  Covariance updates use the Joseph form
 ``(I - K H) P (I - K H)^T + K R K^T``, as filterpy's ``ExtendedKalmanFilter.update`` does.
 
 Estimators
@@ -46,14 +48,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from filterpy.kalman import ExtendedKalmanFilter
 from scipy.linalg import cho_factor, cho_solve
 
 from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError, check_int, check_range
 from dyncrb.bounds.pcrb import white_acceleration_q
-from dyncrb.measurement.simulate import Measurements, Schedule
+from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
 from dyncrb.propagation.j2 import propagate_numerical
 
 NEIGHBOUR_MODES = ("naive", "reff", "truth")
@@ -138,20 +139,20 @@ class _Recorder:
                             dof=6 * n, dof_pos=3 * n)
 
 
-def _check_run_inputs(schedule: Schedule, x0: FloatArray, P0: FloatArray,
+def _check_run_inputs(model: RangeModel, x0: FloatArray, P0: FloatArray,
                       meas: Measurements, truth: FloatArray | None
                       ) -> tuple[FloatArray, FloatArray]:
-    n = schedule.n_sats
+    n = model.n_sats
     x0 = np.asarray(x0, dtype=float)
     if x0.shape != (n, 6):
         raise ParameterError(f"x0 has shape {x0.shape}; expected (n_sats, 6) = ({n}, 6)")
     P0 = np.broadcast_to(np.asarray(P0, dtype=float), (n, 6, 6)).copy()
-    if meas.isl_m.shape != schedule.link_active.shape:
-        raise ParameterError(f"measurements have shape {meas.isl_m.shape}; the schedule has "
-                             f"{schedule.link_active.shape}")
-    if truth is not None and np.shape(truth) != (schedule.n_times, n, 6):
+    if meas.isl_m.shape != model.link_active.shape:
+        raise ParameterError(f"measurements have shape {meas.isl_m.shape}; the range model has "
+                             f"{model.link_active.shape}")
+    if truth is not None and np.shape(truth) != (model.n_times, n, 6):
         raise ParameterError(f"truth has shape {np.shape(truth)}; expected (n_times, n_sats, "
-                             f"6) = ({schedule.n_times}, {n}, 6)")
+                             f"6) = ({model.n_times}, {n}, 6)")
     return x0, P0
 
 
@@ -160,8 +161,8 @@ class LocalEKF:
 
     Parameters
     ----------
-    schedule : Schedule
-        The ranges taken at every epoch.
+    model : RangeModel
+        The ranges taken at every epoch and their noise.
     neighbours : {"naive", "reff", "truth"}
         What a satellite uses for a neighbour's position (see the module docstring).
     q_m2_s3 : float
@@ -170,14 +171,14 @@ class LocalEKF:
         Tolerance of the prediction integrator.
     """
 
-    def __init__(self, schedule: Schedule, *, neighbours: str = "reff",
+    def __init__(self, model: RangeModel, *, neighbours: str = "reff",
                  q_m2_s3: float = 0.0, rtol: float = 1e-11) -> None:
         if neighbours not in NEIGHBOUR_MODES:
             hint = (" (the consistent decentralised filter is "
                     "dyncrb.estimation.NeighbourhoodEKF)" if neighbours == "consistent" else "")
             raise ParameterError(f"neighbours = {neighbours!r} is not one of "
                                  f"{', '.join(NEIGHBOUR_MODES)}{hint}")
-        self.schedule = schedule
+        self.model = model
         self.neighbours = neighbours
         self.q = check_range("q_m2_s3", q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")
         self.rtol = rtol
@@ -186,7 +187,7 @@ class LocalEKF:
                truth_r: FloatArray | None) -> tuple[FloatArray, FloatArray]:
         """Measurement update of every satellite at epoch ``k`` (synchronous: neighbours'
         predicted estimates)."""
-        s = self.schedule
+        s = self.model
         a, gs_sat, gs_pos = s.epoch(k)
         i, j = s.links[a, 0], s.links[a, 1]
         owner = np.concatenate([i, j])
@@ -208,9 +209,7 @@ class LocalEKF:
         ``var``); rows ``:other.size`` are neighbour ranges (for the ``reff`` variant)."""
         if owner.size == 0:
             return x, P
-        d = x[owner, :3] - p
-        h = np.linalg.norm(d, axis=-1)
-        u = d / h[:, None]
+        h, u = range_geometry(x[owner, :3], p)
         var = var.copy()
         if self.neighbours == "reff" and other is not None and other.size:
             m = other.size
@@ -234,7 +233,7 @@ class LocalEKF:
         truth : ndarray, shape (n_t, n_sats, 6), optional
             True states: needed for ``neighbours="truth"`` and for the error statistics.
         """
-        s = self.schedule
+        s = self.model
         x, P = _check_run_inputs(s, x0, P0, meas, truth)
         if self.neighbours == "truth" and truth is None:
             raise ParameterError("neighbours = 'truth' needs the true states (truth=...)")
@@ -310,73 +309,14 @@ def joseph_update(x: FloatArray, P: FloatArray, H: FloatArray, y: FloatArray, R:
     return x, 0.5 * (P + np.swapaxes(P, -1, -2))
 
 
-@dataclass(frozen=True, slots=True)
-class RangeRows:
-    """Sparse range Jacobian: row ``m`` is ``ua[m]`` at satellite ``ia[m]``'s position and
-    ``ub[m]`` at ``ib[m]``'s (``ib = -1`` for a station range)."""
-
-    ia: IntArray
-    ua: FloatArray
-    ib: IntArray
-    ub: FloatArray
-    h: FloatArray
-
-    def dense(self, n_sats: int) -> FloatArray:
-        """The dense (m, 6 n) Jacobian."""
-        m = self.ia.size
-        H = np.zeros((m, n_sats, 6))
-        H[np.arange(m), self.ia, :3] = self.ua
-        st = self.ib >= 0
-        H[np.flatnonzero(st), self.ib[st], :3] = self.ub[st]
-        return H.reshape(m, 6 * n_sats)
-
-    def sparse(self, n_sats: int) -> sp.csr_matrix:
-        """The (m, 6 n) Jacobian as a CSR matrix (three or six non-zeros per row)."""
-        m = self.ia.size
-        st = np.flatnonzero(self.ib >= 0)
-        rows = np.concatenate([np.repeat(np.arange(m), 3), np.repeat(st, 3)])
-        cols = np.concatenate([(6 * self.ia[:, None] + np.arange(3)).ravel(),
-                               (6 * self.ib[st, None] + np.arange(3)).ravel()])
-        vals = np.concatenate([self.ua.ravel(), self.ub[st].ravel()])
-        return sp.csr_matrix((vals, (rows, cols)), shape=(m, 6 * n_sats))
-
-
-def range_rows(r_m: FloatArray, schedule: Schedule, k: int) -> RangeRows:
-    """Predicted ranges and sparse Jacobian rows of epoch ``k`` at positions ``r_m`` (n, 3):
-    active links first (in link order), then visible stations."""
-    a, gs_sat, gs_pos = schedule.epoch(k)
-    i, j = schedule.links[a, 0], schedule.links[a, 1]
-    d = r_m[j] - r_m[i]
-    hl = np.linalg.norm(d, axis=-1)
-    u = d / hl[:, None]
-    dg = r_m[gs_sat] - gs_pos
-    hg = np.linalg.norm(dg, axis=-1)
-    ug = dg / hg[:, None]
-    return RangeRows(ia=np.concatenate([j, gs_sat]), ua=np.concatenate([u, ug]),
-                     ib=np.concatenate([i, np.full(gs_sat.size, -1)]),
-                     ub=np.concatenate([-u, np.zeros_like(ug)]),
-                     h=np.concatenate([hl, hg]))
-
-
-def epoch_measurements(schedule: Schedule, meas: Measurements, k: int
-                       ) -> tuple[FloatArray, FloatArray]:
-    """Measured ranges and their variances at epoch ``k``, in :func:`range_rows` order."""
-    a = np.flatnonzero(schedule.link_active[k])
-    sl = slice(int(schedule.gs_offsets[k]), int(schedule.gs_offsets[k + 1]))
-    z = np.concatenate([meas.isl_m[k, a], meas.gs_m[sl]])
-    var = np.concatenate([np.full(a.size, schedule.sigma_m**2),
-                          np.full(sl.stop - sl.start, schedule.sigma_gs_m**2)])
-    return z, var
-
-
 class JointEKF(ExtendedKalmanFilter):
-    """Centralised EKF over all satellites of a schedule (filterpy's ExtendedKalmanFilter).
+    """Centralised EKF over all satellites of a range model (filterpy's ExtendedKalmanFilter).
 
     The state is satellite-major, ``[r_0, v_0, r_1, v_1, ...]`` (6 n).
 
     Parameters
     ----------
-    schedule : Schedule
+    model : RangeModel
         The ranges taken at every epoch (at most 400 satellites: the covariance is dense).
     q_m2_s3 : float
         White-acceleration intensity of the process noise [m^2/s^3] (>= 0).
@@ -386,14 +326,14 @@ class JointEKF(ExtendedKalmanFilter):
         Tolerance of the prediction integrator.
     """
 
-    def __init__(self, schedule: Schedule, *, q_m2_s3: float = 0.0,
+    def __init__(self, model: RangeModel, *, q_m2_s3: float = 0.0,
                  update_form: str = "sparse", rtol: float = 1e-11) -> None:
-        n = check_int("n_sats", schedule.n_sats, low=1, high=MAX_JOINT_SATS)
+        n = check_int("n_sats", model.n_sats, low=1, high=MAX_JOINT_SATS)
         if update_form not in UPDATE_FORMS:
             raise ParameterError(f"update_form = {update_form!r} is not one of "
                                  f"{', '.join(UPDATE_FORMS)}")
         super().__init__(dim_x=6 * n, dim_z=1)
-        self.schedule = schedule
+        self.model = model
         self.n_sats = n
         self.q = check_range("q_m2_s3", q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")
         self.update_form = update_form
@@ -417,20 +357,20 @@ class JointEKF(ExtendedKalmanFilter):
     def update_epoch(self, k: int, meas: Measurements) -> None:
         """Update with all ranges of epoch ``k``."""
         n = self.n_sats
-        rows = range_rows(self.x.reshape(n, 6)[:, :3], self.schedule, k)
-        z, var = epoch_measurements(self.schedule, meas, k)
+        rows = self.model.range_rows(k, self.x.reshape(n, 6)[:, :3])
+        z, var = self.model.epoch_measurements(k, meas)
         if z.size == 0:
             return
         if self.update_form == "filterpy":
             H = rows.dense(n)
-            self.update(z, lambda _x: H, lambda _x: rows.h, R=np.diag(var))
+            self.update(z, lambda _x: H, lambda _x: rows.h_m, R=np.diag(var))
             return
         H = rows.sparse(n)
         P = self.P
         HP = np.asarray(H @ P)  # (m, 6n); P is symmetric
         S = np.asarray(H @ HP.T) + np.diag(var)
         K = cho_solve(cho_factor(S, check_finite=False), HP, check_finite=False).T  # P H^T S^-1
-        self.y = z - rows.h
+        self.y = z - rows.h_m
         self.x = self.x + K @ self.y
         X = P - K @ HP  # (I - K H) P
         XHt = np.asarray(H @ X.T).T  # (I - K H) P H^T
@@ -443,7 +383,7 @@ class JointEKF(ExtendedKalmanFilter):
             truth: FloatArray | None = None,
             progress: Callable[[int, int], None] | None = None) -> FilterRecord:
         """Filter all epochs from ``x0`` (n, 6) with block-diagonal ``P0`` ((n,)6, 6)."""
-        s = self.schedule
+        s = self.model
         n = self.n_sats
         x0, P0 = _check_run_inputs(s, x0, P0, meas, truth)
         self.x = x0.ravel().copy()
@@ -481,10 +421,7 @@ __all__ = [
     "JointEKF",
     "LocalEKF",
     "PaddedRows",
-    "RangeRows",
-    "epoch_measurements",
     "joseph_update",
     "padded_rows",
     "propagate_step",
-    "range_rows",
 ]

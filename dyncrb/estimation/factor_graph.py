@@ -44,7 +44,7 @@ from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError
 from dyncrb.bounds.pcrb import white_acceleration_q
 from dyncrb.estimation.ekf import FilterRecord
-from dyncrb.measurement.simulate import Measurements, Schedule
+from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
 from dyncrb.propagation.j2 import propagate_numerical
 
 SMOOTHERS = ("fg-batch", "fg-incremental")
@@ -73,33 +73,32 @@ def _groups(keys: np.ndarray) -> list[np.ndarray]:
 class _BatchProblem:
     """What both batch parametrisations share: the ranges' residuals and the prior factors."""
 
-    def __init__(self, schedule: Schedule, meas: Measurements, x_prior: FloatArray,
+    def __init__(self, model: RangeModel, meas: Measurements, x_prior: FloatArray,
                  P0: FloatArray, rtol: float) -> None:
-        self.s, self.n, self.rtol = schedule, schedule.n_sats, rtol
+        self.s, self.n, self.rtol = model, model.n_sats, rtol
         self.x_prior = x_prior
         self.Linv = np.linalg.inv(np.linalg.cholesky(P0))
-        self.k_l, self.l_l = np.nonzero(schedule.link_active)
+        self.k_l, self.l_l = np.nonzero(model.link_active)
         self.z_l = meas.isl_m[self.k_l, self.l_l]
         self.z_g = meas.gs_m
 
     def link_residuals(self, r: FloatArray) -> tuple[IntArray, IntArray, FloatArray,
                                                      FloatArray, float]:
-        """Ends ``i, j``, unit vectors ``u`` (i to j), whitened residuals and their cost of
-        every scheduled link range at positions ``r`` (n_t, n, 3)."""
+        """Ends ``i, j``, unit vectors ``u = (r_i - r_j) / h`` (the gradient at ``r_i``),
+        whitened residuals and their cost of every link range taken, at positions ``r``
+        (n_t, n, 3)."""
         s = self.s
         i, j = s.links[self.l_l, 0], s.links[self.l_l, 1]
-        d = r[self.k_l, j] - r[self.k_l, i]
-        h = np.linalg.norm(d, axis=-1)
+        _, _, h, u = s.link_geometry(r)  # in the order of (k_l, l_l)
         b = (self.z_l - h) / s.sigma_m
-        return i, j, d / h[:, None], b, float(b @ b)
+        return i, j, u, b, float(b @ b)
 
     def station_residuals(self, r: FloatArray) -> tuple[FloatArray, FloatArray, float]:
         """Unit vectors (station to satellite), whitened residuals and their cost."""
         s = self.s
-        dg = r[s.gs_t, s.gs_sat] - s.r_gs_m[s.gs_t, s.gs_idx]
-        hg = np.linalg.norm(dg, axis=-1)
+        hg, ug = s.station_geometry(r)
         bg = (self.z_g - hg) / s.sigma_gs_m
-        return dg / hg[:, None], bg, float(bg @ bg)
+        return ug, bg, float(bg @ bg)
 
     def add_prior(self, g: gtsam.GaussianFactorGraph, x0: FloatArray) -> float:
         """Whitened prior factors on the initial states (keys 0 ... n - 1); their cost."""
@@ -113,11 +112,11 @@ class _BatchProblem:
 class _Q0Problem(_BatchProblem):
     """Batch least squares over the initial states (deterministic dynamics)."""
 
-    def __init__(self, schedule: Schedule, meas: Measurements, x_prior: FloatArray,
+    def __init__(self, model: RangeModel, meas: Measurements, x_prior: FloatArray,
                  P0: FloatArray, rtol: float) -> None:
-        super().__init__(schedule, meas, x_prior, P0, rtol)
+        super().__init__(model, meas, x_prior, P0, rtol)
         self.link_rows = _groups(self.l_l)
-        self.gs_rows = _groups(schedule.gs_sat) if schedule.gs_sat.size else []
+        self.gs_rows = _groups(model.gs_sat) if model.gs_sat.size else []
 
     def trajectory(self, x0: FloatArray) -> Any:
         return propagate_numerical(x0[:, :3], x0[:, 3:], self.s.t_s, rtol=self.rtol,
@@ -129,8 +128,8 @@ class _Q0Problem(_BatchProblem):
         r, Phi = tr.r_m, tr.stm
         g = gtsam.GaussianFactorGraph()
         i, j, u, b, cost = self.link_residuals(r)
-        Aj = np.einsum("mc,mcd->md", u, Phi[self.k_l, j, :3, :]) / s.sigma_m
-        Ai = -np.einsum("mc,mcd->md", u, Phi[self.k_l, i, :3, :]) / s.sigma_m
+        Ai = np.einsum("mc,mcd->md", u, Phi[self.k_l, i, :3, :]) / s.sigma_m
+        Aj = -np.einsum("mc,mcd->md", u, Phi[self.k_l, j, :3, :]) / s.sigma_m
         L = s.links
         for rows in self.link_rows:  # one factor per link: all its epochs
             li = int(self.l_l[rows[0]])
@@ -193,7 +192,7 @@ def _gauss_newton(lin: Any, x: FloatArray, *, max_iter: int, tol_m: float
     return x, g, max_iter
 
 
-def batch_smoother_q0(schedule: Schedule, x0: FloatArray, P0: FloatArray,
+def batch_smoother_q0(model: RangeModel, x0: FloatArray, P0: FloatArray,
                       meas: Measurements, *, truth: FloatArray | None = None,
                       rtol: float = 1e-11, max_iter: int = 10, tol_m: float = 1e-4,
                       covariance: bool = True) -> FilterRecord:
@@ -201,13 +200,13 @@ def batch_smoother_q0(schedule: Schedule, x0: FloatArray, P0: FloatArray,
 
     ``covariance=False`` skips the covariances (a dense 6n x 6n inverse) and the NEES.
     """
-    n = schedule.n_sats
-    pb = _Q0Problem(schedule, meas, x0, P0, rtol)
+    n = model.n_sats
+    pb = _Q0Problem(model, meas, x0, P0, rtol)
     x, g, _ = _gauss_newton(pb.linearise, x0.copy(), max_iter=max_iter, tol_m=tol_m)
     if not covariance:
         X = pb.trajectory(x).states()
         pos_err2, nees, nees_pos, _ = _error_arrays(X, truth)
-        return FilterRecord(t_s=schedule.t_s, x=X, pos_err2=pos_err2,
+        return FilterRecord(t_s=model.t_s, x=X, pos_err2=pos_err2,
                             trace_pos=np.full(pos_err2.shape, np.nan), nees=nees,
                             nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
     Lam, _ = g.hessian()  # keys 0 ... n - 1 in order
@@ -230,7 +229,7 @@ def batch_smoother_q0(schedule: Schedule, x0: FloatArray, P0: FloatArray,
             ep = E[k, :, :3].ravel()
             nees_pos[k] = float(ep @ cho_solve(cho_factor(Pp, check_finite=False), ep,
                                                check_finite=False))
-    return FilterRecord(t_s=schedule.t_s, x=X, pos_err2=pos_err2,
+    return FilterRecord(t_s=model.t_s, x=X, pos_err2=pos_err2,
                         trace_pos=np.trace(blocks[..., :3, :3], axis1=-2, axis2=-1),
                         nees=nees, nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
 
@@ -238,10 +237,10 @@ def batch_smoother_q0(schedule: Schedule, x0: FloatArray, P0: FloatArray,
 class _SpaceTimeProblem(_BatchProblem):
     """Batch least squares over every epoch's states with white-acceleration process noise."""
 
-    def __init__(self, schedule: Schedule, meas: Measurements, x_prior: FloatArray,
+    def __init__(self, model: RangeModel, meas: Measurements, x_prior: FloatArray,
                  P0: FloatArray, q: float, rtol: float) -> None:
-        super().__init__(schedule, meas, x_prior, P0, rtol)
-        dt = np.diff(schedule.t_s)
+        super().__init__(model, meas, x_prior, P0, rtol)
+        dt = np.diff(model.t_s)
         if np.ptp(dt) > 1e-9 * dt[0]:
             raise ParameterError("fg-batch with q > 0 needs a uniform time grid")
         self.dt = float(dt[0])
@@ -268,7 +267,7 @@ class _SpaceTimeProblem(_BatchProblem):
         A = np.zeros((u.shape[0], 1, 6))
         A[:, 0, :3] = u / s.sigma_m
         for m in range(u.shape[0]):  # gtsam's Python API builds one factor per call
-            g.add(gtsam.JacobianFactor(int(ki[m]), -A[m], int(kj[m]), A[m], b[m:m + 1], u1))
+            g.add(gtsam.JacobianFactor(int(ki[m]), A[m], int(kj[m]), -A[m], b[m:m + 1], u1))
         if s.gs_t.size:
             ug, bg, cg = self.station_residuals(r)
             cost += cg
@@ -297,7 +296,7 @@ class _SpaceTimeProblem(_BatchProblem):
         return g, cost + self.add_prior(g, X[0])
 
 
-def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
+def batch_smoother_spacetime(model: RangeModel, x0: FloatArray, P0: FloatArray,
                              meas: Measurements, *, q_m2_s3: float,
                              truth: FloatArray | None = None, rtol: float = 1e-11,
                              max_iter: int = 10, tol_m: float = 1e-4,
@@ -309,13 +308,13 @@ def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
     """
     from dyncrb.bounds.smoothing import smoothed_information_pass
 
-    n = schedule.n_sats
-    pb = _SpaceTimeProblem(schedule, meas, x0, P0, q_m2_s3, rtol)
+    n = model.n_sats
+    pb = _SpaceTimeProblem(model, meas, x0, P0, q_m2_s3, rtol)
     # initial guess: the deterministic (q = 0) fit of the same ranges, a cheap problem over
     # the initial states only; from it Gauss-Newton needs few space-time iterations, each a
     # full elimination of the space-time graph (two over the Walker 12 x 10 orbit, measured,
     # the second certified by the ratio test of _gauss_newton)
-    q0 = _Q0Problem(schedule, meas, x0, P0, rtol)
+    q0 = _Q0Problem(model, meas, x0, P0, rtol)
     x_init, _, _ = _gauss_newton(q0.linearise, x0.copy(), max_iter=max_iter, tol_m=1.0)
     init = q0.trajectory(x_init).states()
     X, _, _ = _gauss_newton(pb.linearise, init, max_iter=max_iter, tol_m=tol_m)
@@ -323,7 +322,7 @@ def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
     pos_err2, nees, nees_pos, E = _error_arrays(X, truth)
     trace_pos = np.full((n_t, n), np.nan)
     if not covariance:
-        return FilterRecord(t_s=schedule.t_s, x=X, pos_err2=pos_err2, trace_pos=trace_pos,
+        return FilterRecord(t_s=model.t_s, x=X, pos_err2=pos_err2, trace_pos=trace_pos,
                             nees=nees, nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
     Phi = pb.last[1] if pb.last[0] is X else pb.step(X)[1]
     G = np.linalg.cholesky(white_acceleration_q(pb.dt, q_m2_s3))
@@ -339,13 +338,9 @@ def batch_smoother_spacetime(schedule: Schedule, x0: FloatArray, P0: FloatArray,
         nees_pos[k] = float(ep @ cho_solve(cho_factor(P_pos, check_finite=False), ep,
                                            check_finite=False))
 
-    s = schedule
-    smoothed_information_pass(
-        X[..., :3], Phi, s.links, s.link_active, 1.0 / s.sigma_m**2, on_epoch, G_sat=G,
-        gs_visible=s.gs_visible if s.anchored else None, r_gs_m=s.r_gs_m,
-        gamma_gs_per_m2=1.0 / s.sigma_gs_m**2,
-        J0_diag=np.broadcast_to(np.linalg.inv(P0), (n, 6, 6)))
-    return FilterRecord(t_s=s.t_s, x=X, pos_err2=pos_err2, trace_pos=trace_pos, nees=nees,
+    smoothed_information_pass(model, X[..., :3], Phi, on_epoch, G_sat=G,
+                              J0_diag=np.broadcast_to(np.linalg.inv(P0), (n, 6, 6)))
+    return FilterRecord(t_s=model.t_s, x=X, pos_err2=pos_err2, trace_pos=trace_pos, nees=nees,
                         nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
 
 
@@ -355,11 +350,11 @@ def _range_error(z: float, station: np.ndarray | None = None) -> Any:
         keys = f.keys()
         a = v.atVector(keys[0])
         b = station if station is not None else v.atVector(keys[1])[:3]
-        d = a[:3] - b
-        h = float(np.linalg.norm(d))
+        d, g = range_geometry(a[:3], b)
+        h = float(d)
         if H is not None:
             u = np.zeros((1, 6))
-            u[0, :3] = d / h
+            u[0, :3] = g
             H[0] = u
             if station is None:
                 H[1] = -u
@@ -367,7 +362,7 @@ def _range_error(z: float, station: np.ndarray | None = None) -> Any:
     return err
 
 
-def incremental_smoother(schedule: Schedule, x0: FloatArray, P0: FloatArray,
+def incremental_smoother(model: RangeModel, x0: FloatArray, P0: FloatArray,
                          meas: Measurements, *, q_m2_s3: float,
                          truth: FloatArray | None = None, lag_epochs: int = 6,
                          rtol: float = 1e-11, relinearize_threshold: float = 0.01
@@ -388,7 +383,7 @@ def incremental_smoother(schedule: Schedule, x0: FloatArray, P0: FloatArray,
     if q_m2_s3 <= 0.0:
         raise ParameterError("fg-incremental needs process noise (q > 0); use fg-batch for "
                              "q = 0")
-    s = schedule
+    s = model
     n, n_t = s.n_sats, s.n_times
     dt = float(s.t_s[1] - s.t_s[0]) if n_t > 1 else 1.0
     params = gtsam.ISAM2Params()
@@ -445,21 +440,21 @@ def incremental_smoother(schedule: Schedule, x0: FloatArray, P0: FloatArray,
                         nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
 
 
-def run_smoother(kind: str, schedule: Schedule, x0: FloatArray, P0: FloatArray,
+def run_smoother(kind: str, model: RangeModel, x0: FloatArray, P0: FloatArray,
                  meas: Measurements, *, q_m2_s3: float, truth: FloatArray | None = None,
                  window_epochs: int = 0, rtol: float = 1e-11) -> FilterRecord:
-    """Run the smoother ``kind`` ("fg-batch" or "fg-incremental") over the schedule's span."""
+    """Run the smoother ``kind`` ("fg-batch" or "fg-incremental") over the model's span."""
     if kind not in SMOOTHERS:
         raise ParameterError(f"smoother = {kind!r} is not one of {', '.join(SMOOTHERS)}")
     if kind == "fg-incremental":
-        return incremental_smoother(schedule, x0, P0, meas, q_m2_s3=q_m2_s3, truth=truth,
+        return incremental_smoother(model, x0, P0, meas, q_m2_s3=q_m2_s3, truth=truth,
                                     lag_epochs=window_epochs or 6, rtol=rtol)
     if window_epochs:
         raise ParameterError("fg-batch smooths the whole span; shorten it with --duration-s "
                              "instead of --window-epochs")
     if q_m2_s3 == 0.0:
-        return batch_smoother_q0(schedule, x0, P0, meas, truth=truth, rtol=rtol)
-    return batch_smoother_spacetime(schedule, x0, P0, meas, q_m2_s3=q_m2_s3, truth=truth,
+        return batch_smoother_q0(model, x0, P0, meas, truth=truth, rtol=rtol)
+    return batch_smoother_spacetime(model, x0, P0, meas, q_m2_s3=q_m2_s3, truth=truth,
                                     rtol=rtol)
 
 

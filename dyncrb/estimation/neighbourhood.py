@@ -77,7 +77,7 @@ from dyncrb.estimation.ekf import (
     padded_rows,
     propagate_step,
 )
-from dyncrb.measurement.simulate import Measurements, Schedule
+from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
 
 
 def range_second_order(u: FloatArray, h: FloatArray, P_d: FloatArray
@@ -139,7 +139,8 @@ class NeighbourhoodEKF:
 
     Parameters
     ----------
-    schedule : Schedule
+    model : RangeModel
+        The ranges taken at every epoch and their noise.
     window_epochs : int
         Epochs per window between covariance-intersection restarts (1 ... 100000).
     self_weight : float
@@ -157,21 +158,21 @@ class NeighbourhoodEKF:
         Tolerance of the prediction integrator.
     """
 
-    def __init__(self, schedule: Schedule, *, window_epochs: int = DEFAULT_WINDOW_EPOCHS,
+    def __init__(self, model: RangeModel, *, window_epochs: int = DEFAULT_WINDOW_EPOCHS,
                  self_weight: float = DEFAULT_SELF_WEIGHT, q_m2_s3: float = 0.0,
                  second_order: bool = True, restart: str = "fusion",
                  rtol: float = 1e-11) -> None:
         if restart not in RESTARTS:
             raise ParameterError(f"restart = {restart!r} is not one of {', '.join(RESTARTS)}")
         self.restart = restart
-        self.schedule = schedule
+        self.model = model
         self.window = check_int("window_epochs", window_epochs, low=1, high=100000)
         self.w0 = check_range("self_weight", self_weight, low=0.0, high=1.0,
                               low_inclusive=False, high_inclusive=False)
         self.q = check_range("q_m2_s3", q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")
         self.second_order = bool(second_order)
         self.rtol = rtol
-        self.table, self.slot = neighbour_table(schedule.links, schedule.n_sats)
+        self.table, self.slot = neighbour_table(model.links, model.n_sats)
         self.S = self.table.shape[1]
 
     def weights(self, P: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -268,7 +269,7 @@ class NeighbourhoodEKF:
     def _update(self, k: int, x_own: FloatArray, x_nb: FloatArray, Pa: FloatArray,
                 meas: Measurements) -> tuple[FloatArray, FloatArray, FloatArray]:
         """EKF update of every satellite's joint state with its own ranges of epoch ``k``."""
-        s = self.schedule
+        s = self.model
         n, S = self.table.shape
         D = 6 * (1 + S)
         a, gs_sat, gs_pos = s.epoch(k)
@@ -286,9 +287,7 @@ class NeighbourhoodEKF:
         var = np.where(isl, s.sigma_m**2, s.sigma_gs_m**2)
         if owner.size == 0:
             return x_own, x_nb, Pa
-        d = x_own[owner, :3] - far
-        h = np.linalg.norm(d, axis=-1)
-        u = d / h[:, None]
+        h, u = range_geometry(x_own[owner, :3], far)
         if self.second_order:
             # Gaussian second-order terms of h = |d| (Hessian (I - u u^T) / h) over the
             # covariance of d: they matter when the errors are not small against the range
@@ -323,7 +322,7 @@ class NeighbourhoodEKF:
             progress: Callable[[int, int], None] | None = None) -> FilterRecord:
         """Filter all epochs from ``x0`` (n, 6), ``P0`` ((n,) 6, 6); returns the own
         estimates, their covariances and (with ``truth``) the per-satellite NEES."""
-        s = self.schedule
+        s = self.model
         n, S = self.table.shape
         x, P = _check_run_inputs(s, x0, P0, meas, truth)
         rec = _Recorder(s.t_s, n, truth)

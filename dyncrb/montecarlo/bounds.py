@@ -8,8 +8,8 @@
 * ``joint_smoothed``: the joint fixed-interval smoothing bound (all ranges of the span), the
   bound of the batch smoother's estimate at every epoch.
 
-All use the same block-diagonal Gaussian prior ``P0`` as the estimators, the STMs along the
-nominal trajectory and the same ``Q``.  Values are ``tr P_pos`` [m^2] per satellite and epoch.
+All use the run's range model, the same block-diagonal Gaussian prior ``P0`` as the
+estimators, the STMs along the nominal trajectory and the same ``Q``.  Values are ``tr P_pos`` [m^2] per satellite and epoch.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def compute_bounds(pb: Problem, names: tuple[str, ...], *, progress: Any = None
     cfg = pb.config
     sc = cfg.scenario
     nom = pb.nominal
-    s = pb.schedule
+    model = pb.model
     t = nom.t_s
     assert nom.stm is not None
     Phi = step_transition_matrices(nom.stm)
@@ -52,31 +52,26 @@ def compute_bounds(pb: Problem, names: tuple[str, ...], *, progress: Any = None
     G = white_acceleration_factor(dt, cfg.q_m2_s3) if cfg.q_m2_s3 > 0 else None
     J0 = np.linalg.inv(pb.P0)
     n = nom.n_sats
-    gamma = 1.0 / s.sigma_m**2
-    gamma_gs = 1.0 / s.sigma_gs_m**2
-    gs: dict[str, Any] = ({"gs_visible": s.gs_visible, "r_gs_m": s.r_gs_m,
-                           "gamma_gs_per_m2": gamma_gs} if s.anchored else {})
     out: dict[str, FloatArray] = {}
     if "per_satellite" in names:
-        fim = per_satellite_fim(nom.r_m, s.links, s.link_active, gamma, **gs)
+        fim = per_satellite_fim(model, nom.r_m)
         b = per_satellite_pcrb(t, Phi, fim, G=G, J0=J0)
         out["per_satellite"] = np.trace(b.cov[..., :3, :3], axis1=-2, axis2=-1)
     if "joint" in names:
         J0d = np.broadcast_to(J0, (n, 6, 6)).copy()
         if G is None and len(sc.shells) == 1:
-            jb = joint_pcrb_sparse(sc.constellation, t, nom.r_m, nom.v_m_s, Phi, s.links,
-                                   s.link_active, gamma, J0_diag=J0d, progress=progress, **gs)
+            jb = joint_pcrb_sparse(sc.constellation, model, nom.r_m, nom.v_m_s, Phi,
+                                   J0_diag=J0d, progress=progress)
         elif n <= DENSE_LIMIT:
-            jb = joint_pcrb_dense(t, nom.r_m, nom.v_m_s, Phi, s.links, s.link_active, gamma,
-                                  G_sat=G, J0_diag=J0d, progress=progress, **gs)
+            jb = joint_pcrb_dense(model, nom.r_m, nom.v_m_s, Phi, G_sat=G, J0_diag=J0d,
+                                  progress=progress)
         else:
             jb = None
         if jb is not None:
             out["joint"] = np.trace(jb.cov[..., :3, :3], axis1=-2, axis2=-1)
     if "joint_smoothed" in names and n <= DENSE_LIMIT:
         out["joint_smoothed"] = joint_smoothing_bound(
-            t, nom.r_m, Phi, s.links, s.link_active, gamma, G_sat=G,
-            J0_diag=np.broadcast_to(J0, (n, 6, 6)), **gs)
+            model, nom.r_m, Phi, G_sat=G, J0_diag=np.broadcast_to(J0, (n, 6, 6)))
     return out
 
 

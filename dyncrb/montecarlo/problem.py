@@ -2,7 +2,7 @@
 
 A :class:`MonteCarloConfig` fixes everything that defines the statistics (scenario, estimator,
 process noise, prior, schedule, seed).  :func:`build_problem` computes what every trial shares:
-the nominal trajectory with its STMs and the measurement schedule.  :func:`run_trial` runs one
+the nominal trajectory with its STMs and the range model (which ranges are taken, their noise).  :func:`run_trial` runs one
 trial from ``(config, trial)`` alone, so it gives the same numbers on any worker: the truth
 (nominal, or with process noise), the noisy ranges, the initial estimate drawn from the prior,
 and the estimator's errors and NEES.
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -21,18 +20,12 @@ import numpy as np
 
 from dyncrb._typing import FloatArray
 from dyncrb._validation import ParameterError, check_int, check_range
-from dyncrb.measurement.simulate import (
-    Schedule,
-    make_schedule,
-    simulate_measurements,
-    simulate_truth,
-    trial_generators,
-)
+from dyncrb.measurement.model import Measurements, RangeModel
+from dyncrb.measurement.simulate import simulate_truth, trial_generators
 from dyncrb.propagation.initial import initial_states
 from dyncrb.propagation.j2 import propagate_numerical
 from dyncrb.propagation.trajectory import Trajectory
 from dyncrb.scenario import Scenario
-from dyncrb.simulation import scenario_geometry
 
 ESTIMATORS = ("ekf-local", "ekf-joint", "fg-batch", "fg-incremental")
 NEIGHBOURS = ("naive", "reff", "consistent", "truth")
@@ -149,14 +142,15 @@ class Problem:
     ----------
     nominal : Trajectory
         The nominal (noise-free) trajectory with cumulative STMs.
-    schedule : Schedule
+    model : RangeModel
+        The ranges every trial takes (anchorless and thinned by outages as configured).
     P0 : ndarray, shape (6, 6)
         Prior covariance of every satellite.
     """
 
     config: MonteCarloConfig
     nominal: Trajectory
-    schedule: Schedule
+    model: RangeModel
     P0: FloatArray
 
     @property
@@ -171,21 +165,17 @@ def prior_covariance(sigma_m: float, sigma_m_s: float) -> FloatArray:
 
 
 def build_problem(config: MonteCarloConfig) -> Problem:
-    """Nominal trajectory (with STMs), geometry and the measurement schedule."""
+    """Nominal trajectory (with STMs) and the range model of every trial."""
     sc = config.scenario
     r0, v0 = initial_states(sc.constellation, sc.propagation.init)
     nominal = propagate_numerical(r0, v0, sc.t_s, rtol=sc.propagation.rtol, with_stm=True)
-    geo = scenario_geometry(sc, nominal)
-    m = sc.measurement
-    schedule = make_schedule(nominal.t_s, geo.links, geo.link_active, nominal.n_sats,
-                             m.sigma_m, gs_visible=geo.gs_visible, r_gs_m=geo.r_gs_m,
-                             sigma_gs_m=1.0 / math.sqrt(m.gamma_gs_per_m2))
+    model = RangeModel.from_scenario(sc, nominal)
     if not config.anchored:
-        schedule = schedule.without_stations()
+        model = model.without_stations()
     if config.outage_probability > 0:
         rng = np.random.default_rng(np.random.SeedSequence([config.seed, _OUTAGE_TAG]))
-        schedule = schedule.with_outages(config.outage_probability, rng=rng)
-    return Problem(config=config, nominal=nominal, schedule=schedule,
+        model = model.with_outages(config.outage_probability, rng=rng)
+    return Problem(config=config, nominal=nominal, model=model,
                    P0=prior_covariance(config.prior_sigma_m, config.prior_sigma_m_s))
 
 
@@ -233,7 +223,8 @@ def run_trial(config: MonteCarloConfig, trial: int, problem: Problem | None = No
     }
 
 
-def trial_truth_and_measurements(pb: Problem, trial: int) -> tuple[FloatArray, Any, FloatArray]:
+def trial_truth_and_measurements(pb: Problem, trial: int
+                                 ) -> tuple[FloatArray, Measurements, FloatArray]:
     """The true states (n_t, n, 6), the noisy ranges and the initial estimate of one trial."""
     cfg = pb.config
     g = trial_generators(cfg.seed, trial)
@@ -244,7 +235,7 @@ def trial_truth_and_measurements(pb: Problem, trial: int) -> tuple[FloatArray, A
         truth = tr.states()
     else:
         truth = nom.states()
-    meas = simulate_measurements(pb.schedule, truth[..., :3], rng_isl=g["isl"], rng_gs=g["gs"])
+    meas = pb.model.simulate(truth[..., :3], rng_isl=g["isl"], rng_gs=g["gs"])
     L0 = np.linalg.cholesky(pb.P0)
     x0 = truth[0] + g["prior"].standard_normal(truth[0].shape) @ L0.T
     return truth, meas, x0
@@ -257,22 +248,22 @@ def _run_trial(pb: Problem, trial: int) -> Any:
     if cfg.estimator == "ekf-local" and cfg.neighbours == "consistent":
         from dyncrb.estimation.neighbourhood import DEFAULT_WINDOW_EPOCHS, NeighbourhoodEKF
 
-        return NeighbourhoodEKF(pb.schedule, window_epochs=cfg.window_epochs
+        return NeighbourhoodEKF(pb.model, window_epochs=cfg.window_epochs
                                 or DEFAULT_WINDOW_EPOCHS, q_m2_s3=cfg.q_m2_s3,
                                 rtol=rtol).run(x0, pb.P0, meas, truth=truth)
     if cfg.estimator == "ekf-local":
         from dyncrb.estimation.ekf import LocalEKF
 
-        return LocalEKF(pb.schedule, neighbours=cfg.neighbours, q_m2_s3=cfg.q_m2_s3,
+        return LocalEKF(pb.model, neighbours=cfg.neighbours, q_m2_s3=cfg.q_m2_s3,
                         rtol=rtol).run(x0, pb.P0, meas, truth=truth)
     if cfg.estimator == "ekf-joint":
         from dyncrb.estimation.ekf import JointEKF
 
-        return JointEKF(pb.schedule, q_m2_s3=cfg.q_m2_s3, rtol=rtol).run(
+        return JointEKF(pb.model, q_m2_s3=cfg.q_m2_s3, rtol=rtol).run(
             x0, pb.P0, meas, truth=truth)
     from dyncrb.estimation.factor_graph import run_smoother
 
-    return run_smoother(cfg.estimator, pb.schedule, x0, pb.P0, meas, q_m2_s3=cfg.q_m2_s3,
+    return run_smoother(cfg.estimator, pb.model, x0, pb.P0, meas, q_m2_s3=cfg.q_m2_s3,
                         truth=truth, window_epochs=cfg.window_epochs, rtol=rtol)
 
 

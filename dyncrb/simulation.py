@@ -1,28 +1,30 @@
-"""From a scenario to states and geometry: propagation, station positions, links, visibility.
+"""From a scenario to states: propagation and the candidate links.
 
 This is the shared front end of every dyncrb job: :func:`propagate_scenario` propagates every
-satellite of a scenario in one vectorised call, :func:`scenario_geometry` derives everything the
-bounds need at every epoch (active links, station positions in the propagation frame, visible
-station-satellite pairs).
+satellite of a scenario in one vectorised call; the measurement geometry along the trajectory
+(active links, station positions in the propagation frame, visible station-satellite pairs) is
+:meth:`dyncrb.measurement.RangeModel.from_scenario`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from dyncrb._typing import BoolArray, FloatArray, IntArray
+from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError
-from dyncrb.constellation.walker import Constellation
-from dyncrb.propagation.frames import earth_rotation_angle_rad, ecef_to_inertial, era_series_rad
 from dyncrb.propagation.initial import initial_states
 from dyncrb.propagation.j2 import propagate_numerical
 from dyncrb.propagation.secular import propagate_secular
 from dyncrb.propagation.trajectory import Trajectory
 from dyncrb.scenario import Scenario
-from dyncrb.topology.links import link_mask, plus_grid_links
-from dyncrb.topology.visibility import ground_visibility, max_ground_range_m
+from dyncrb.topology.links import (
+    LinkConstraints,
+    nearest_visible_links,
+    plus_grid_links,
+    plus_grid_links_from_assignment,
+)
 
 
 def initial_scenario_states(scenario: Scenario, init: str | None = None
@@ -76,74 +78,51 @@ def propagate_scenario(
     raise ParameterError(f"model = {model!r} is not one of 'numerical', 'analytic', 'sgp4'")
 
 
-@dataclass(frozen=True, slots=True)
-class Geometry:
-    """Time-varying measurement geometry of a scenario.
+def candidate_links(
+    constellation: Any,
+    topology: str = "plus_grid",
+    *,
+    r0_m: FloatArray | None = None,
+    constraints: LinkConstraints | None = None,
+) -> IntArray:
+    """Candidate inter-satellite links of a topology, shape (n_links, 2), rows ``i < j``.
 
-    Attributes
+    Parameters
     ----------
-    era_rad : ndarray, shape (n_times,)
-        Earth rotation angle at each epoch.
-    links : ndarray of int, shape (n_links, 2)
-        Candidate inter-satellite links.
-    link_active : ndarray of bool, shape (n_times, n_links)
-    link_length_m : ndarray, shape (n_times, n_links)
-    r_gs_m, up_gs : ndarray, shape (n_times, n_gs, 3)
-        Station positions [m] and local-up unit vectors in the propagation frame.
-    gs_visible : tuple of int arrays
-        ``(t_idx, sat_idx, gs_idx)`` of visible station-satellite pairs.
+    constellation : Constellation or CatalogueConstellation
+    topology : {"plus_grid", "nearest"}
+        ``plus_grid``: Walker shells, :func:`~dyncrb.topology.links.plus_grid_links`; a
+        catalogue, +grid inside every shell found
+        (:func:`~dyncrb.topology.links.plus_grid_links_from_assignment`, with the arguments
+        of latitude of the SGP4 mean elements at the epoch), and the satellites in no shell
+        linked to their nearest visible neighbours *among themselves* (the shells' heads are
+        all taken by the +grid).  ``nearest``: every satellite to its nearest visible
+        neighbours, across shells (:func:`~dyncrb.topology.links.nearest_visible_links`).
+    r0_m : ndarray, shape (n_sats, 3), optional
+        Positions at the epoch [m]; needed by the nearest-neighbour links.
+    constraints : LinkConstraints, optional
+        Line of sight, range and heads of the nearest-neighbour links (default: the
+        :class:`~dyncrb.topology.links.LinkConstraints` defaults).
     """
-
-    era_rad: FloatArray
-    links: IntArray
-    link_active: BoolArray
-    link_length_m: FloatArray
-    r_gs_m: FloatArray
-    up_gs: FloatArray
-    gs_visible: tuple[IntArray, IntArray, IntArray]
-
-    def gs_visible_count(self, n_times: int, n_sats: int) -> IntArray:
-        """Number of stations seeing each satellite, shape (n_times, n_sats)."""
-        t, s, _ = self.gs_visible
-        flat = np.bincount(t * n_sats + s, minlength=n_times * n_sats)
-        return flat.reshape(n_times, n_sats)
-
-
-def candidate_links(constellation: Constellation, topology: str = "plus_grid") -> IntArray:
-    """Candidate links of a topology (only ``"plus_grid"`` so far)."""
-    if topology != "plus_grid":
-        raise ParameterError(f"topology = {topology!r} is not one of 'plus_grid'")
-    return plus_grid_links(constellation)
+    if topology not in ("plus_grid", "nearest"):
+        raise ParameterError(f"topology = {topology!r} is not one of 'plus_grid', 'nearest'")
+    cons = LinkConstraints() if constraints is None else constraints
+    catalogue = getattr(constellation, "kind", "") == "catalogue"
+    if topology == "plus_grid" and not catalogue:
+        return plus_grid_links(constellation)
+    if r0_m is None and (topology == "nearest" or np.any(constellation.shell < 0)):
+        raise ParameterError(f"topology = {topology!r} needs the positions at the epoch "
+                             "(r0_m) for its nearest-neighbour links")
+    if topology == "nearest":
+        return nearest_visible_links(np.asarray(r0_m, dtype=float), cons)
+    u = constellation.catalogue.mean_elements_at(constellation.epoch).u_rad
+    grid = plus_grid_links_from_assignment(constellation.assignment, u)
+    stray = np.flatnonzero(constellation.shell < 0)
+    if stray.size < 2:
+        return grid
+    near = stray[nearest_visible_links(np.asarray(r0_m, dtype=float)[stray], cons)]
+    links = np.concatenate([grid, np.sort(near, axis=1)]).astype(np.int64)
+    return links[np.lexsort((links[:, 1], links[:, 0]))]
 
 
-def scenario_geometry(scenario: Scenario, trajectory: Trajectory) -> Geometry:
-    """Links, station positions and station visibility at every epoch of ``trajectory``."""
-    const = scenario.constellation
-    links = candidate_links(const, scenario.topology)
-    active, length = link_mask(trajectory.r_m, links, scenario.links)
-    era = era_series_rad(earth_rotation_angle_rad(scenario.time.astropy_epoch()),
-                         trajectory.t_s)
-    st = scenario.ground.stations
-    n_t = trajectory.n_times
-    if st.n_stations:
-        r_gs = ecef_to_inertial(st.ecef_m(), era)
-        up = ecef_to_inertial(st.up_ecef(), era)
-        max_range = None
-        if scenario.ground.visibility == "range":
-            max_range = max_ground_range_m(scenario.shells[0].altitude_m,
-                                           scenario.ground.elevation_mask_rad,
-                                           scenario.ground.earth_radius_m)
-        vis = ground_visibility(trajectory.r_m, era, st.ecef_m(), st.up_ecef(),
-                                elevation_mask_rad=scenario.ground.elevation_mask_rad,
-                                mode=scenario.ground.visibility, max_range_m=max_range)
-    else:
-        r_gs = np.zeros((n_t, 0, 3))
-        up = np.zeros((n_t, 0, 3))
-        e = np.zeros(0, dtype=np.int64)
-        vis = (e, e.copy(), e.copy())
-    return Geometry(era_rad=era, links=links, link_active=active, link_length_m=length,
-                    r_gs_m=r_gs, up_gs=up, gs_visible=vis)
-
-
-__all__ = ["Geometry", "candidate_links", "initial_scenario_states", "propagate_scenario",
-           "scenario_geometry"]
+__all__ = ["candidate_links", "initial_scenario_states", "propagate_scenario"]

@@ -28,14 +28,10 @@ from scipy.sparse import csgraph
 from dyncrb import ParameterError
 from dyncrb.bounds.banded import BlockTridiagonal, CyclicBlockTridiagonal
 from dyncrb.bounds.graph import joint_pcrb_graph
-from dyncrb.bounds.joint import (
-    joint_pcrb_dense,
-    joint_pcrb_sparse,
-    measurement_blocks,
-    step_transition_matrices,
-)
+from dyncrb.bounds.joint import joint_pcrb_dense, joint_pcrb_sparse, step_transition_matrices
 from dyncrb.bounds.pcrb import covariance_bound, information_from_covariance
 from dyncrb.constellation import Constellation, WalkerShell, geodetic_to_ecef
+from dyncrb.measurement import RangeModel
 from dyncrb.propagation import initial_states, propagate_numerical
 from dyncrb.propagation.frames import ecef_to_inertial
 from dyncrb.propagation.j2 import J2_EARTH
@@ -47,8 +43,8 @@ from dyncrb.topology import (
     plus_grid_links,
 )
 
-GAMMA = 0.298605  # 1/m^2
-GAMMA_GS = 10 * GAMMA
+SIGMA_M = 1.0 / math.sqrt(0.298605)  # the paper's gamma = 298605 km^-2 (sigma = 1.83 m)
+SIGMA_GS_M = SIGMA_M / math.sqrt(10.0)  # station ranges 10x more informative
 RTOL = 1e-8
 STEP_S = 300.0
 N_T = 8
@@ -134,12 +130,21 @@ def _priors(case, prior):
     return _rotation_blind_prior(case.r[0], case.v[0])
 
 
+def _model(case, anchored, *, links=None, act=None, n=None, vis=None):
+    """The case's range model (stations only when ``anchored``)."""
+    links = case.links if links is None else links
+    act = case.act if act is None else act
+    n = case.r.shape[1] if n is None else n
+    vis = case.vis if vis is None else vis
+    return RangeModel.from_arrays(case.t, links, act, n, SIGMA_M, sigma_gs_m=SIGMA_GS_M,
+                                  gs_visible=vis if anchored else None,
+                                  r_gs_m=case.r_gs if anchored else None)
+
+
 def _lone_reference(case, sat, anchored, gauge, J0, has_anchor):
     """A satellite without links: its own 6 x 6 recursion, ``J^{-1}`` or, unanchored, the
     constrained ``Pi (Pi J Pi + u u^T)^{-1} Pi`` (the dense path's formula)."""
-    D, _ = measurement_blocks(case.r, case.links, case.act, GAMMA,
-                              case.vis if anchored else None,
-                              case.r_gs if anchored else None, GAMMA_GS)
+    D = _model(case, anchored).position_fim(case.r)
     J = np.zeros((6, 6)) if J0 is None else J0[sat].copy()
     out, sing = [], []
     for k in range(case.t.size):
@@ -172,13 +177,12 @@ def _reference(case, anchored, gauge, J0, prior_anchors):
         loc[sats] = np.arange(sats.size)
         lm = (loc[case.links] >= 0).all(axis=1)
         links = loc[case.links[lm]]
-        kw = {}
         seen = np.zeros(n_t, dtype=bool)
+        ti, si, gi = case.vis
+        m = loc[si] >= 0
+        sub = _model(case, anchored, links=links, act=case.act[:, lm], n=sats.size,
+                     vis=(ti[m], loc[si[m]], gi[m]))
         if anchored:
-            ti, si, gi = case.vis
-            m = loc[si] >= 0
-            kw = {"gs_visible": (ti[m], loc[si[m]], gi[m]), "r_gs_m": case.r_gs,
-                  "gamma_gs_per_m2": GAMMA_GS}
             seen[np.unique(ti[m])] = True
         has_anchor = np.maximum.accumulate(seen) | prior_anchors
         use_rel = ~has_anchor if gauge != "none" else np.zeros(n_t, dtype=bool)
@@ -188,12 +192,10 @@ def _reference(case, anchored, gauge, J0, prior_anchors):
             sing[:, sats[0]] = s1
             relative[:, sats[0]] = use_rel & ~s1
             continue
-        args = (case.t, case.r[:, sats], case.v[:, sats], case.Phi[:, sats], links,
-                case.act[:, lm], GAMMA)
+        args = (sub, case.r[:, sats], case.v[:, sats], case.Phi[:, sats])
         j0 = None if J0 is None else J0[sats]
-        abs_ = joint_pcrb_dense(*args, J0_diag=j0, **kw)
-        rel = joint_pcrb_dense(*args, J0_diag=j0, gauge=gauge, **kw) \
-            if gauge != "none" else abs_
+        abs_ = joint_pcrb_dense(*args, J0_diag=j0)
+        rel = joint_pcrb_dense(*args, J0_diag=j0, gauge=gauge) if gauge != "none" else abs_
         for k in range(n_t):
             src = rel if use_rel[k] else abs_
             cov[k, sats] = src.cov[k]
@@ -203,9 +205,7 @@ def _reference(case, anchored, gauge, J0, prior_anchors):
 
 
 def _graph(case, anchored, gauge, J0, *, levels=True):
-    D, L = measurement_blocks(case.r, case.links, case.act, GAMMA,
-                              case.vis if anchored else None,
-                              case.r_gs if anchored else None, GAMMA_GS)
+    D, L = _model(case, anchored).information_blocks(case.r)
     return joint_pcrb_graph(case.t, case.r, case.v, case.Phi, case.links, D, L, J0_diag=J0,
                             gauge=gauge, levels=case.levels if levels else None)
 
@@ -256,10 +256,8 @@ def test_cuthill_mckee_ordering_equals_plane_ordering(cases, anchoring):
                                                   ("anchorless", "rotation_z")])
 def test_graph_equals_plane_banded_sparse_path(cases, anchoring, gauge):
     case = cases["walker"]
-    kw = {"gs_visible": case.vis, "r_gs_m": case.r_gs, "gamma_gs_per_m2": GAMMA_GS} \
-        if anchoring == "anchored" else {}
-    spr = joint_pcrb_sparse(case.const, case.t, case.r, case.v, case.Phi, case.links,
-                            case.act, GAMMA, gauge=gauge, **kw)
+    spr = joint_pcrb_sparse(case.const, _model(case, anchoring == "anchored"), case.r, case.v,
+                            case.Phi, gauge=gauge)
     gr = _graph(case, anchoring == "anchored", gauge, None)
     assert np.array_equal(gr.singular, spr.singular)
     ok = ~gr.singular
@@ -286,7 +284,7 @@ def test_rotations_gauge_with_j2_is_rejected(cases):
 
 def test_input_errors(cases):
     case = cases["walker"]
-    D, L = measurement_blocks(case.r, case.links, case.act, GAMMA)
+    D, L = _model(case, False).information_blocks(case.r)
     args = (case.t, case.r, case.v, case.Phi, case.links, D, L)
     with pytest.raises(ParameterError, match="gauge"):
         joint_pcrb_graph(*args, gauge="spin")

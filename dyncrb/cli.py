@@ -182,6 +182,9 @@ def _build_parser() -> argparse.ArgumentParser:
                      "(default: 0 1e-8)")
     sc_.add_argument("--no-joint", action="store_true",
                      help="skip the exact joint Q = 0 bound of every shell")
+    sc_.add_argument("--workers", type=int, default=None, metavar="K",
+                     help="processes for the joint bound (1 or 2: anchored and anchorless "
+                     "side by side; default: the CPU count, at most 2)")
     sc_.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sc_.add_argument("--quiet", action="store_true", help="no progress output")
 
@@ -295,7 +298,8 @@ def _cmd_study_constellation(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     res = run_constellation_study(sc, orbits=args.orbits, duration_s=args.duration_s,
                                   step_s=args.step_s, q_values=tuple(args.q),
-                                  joint=not args.no_joint, progress=not args.quiet)
+                                  joint=not args.no_joint, workers=args.workers,
+                                  progress=not args.quiet)
     summary = constellation_summary(res, sc)
     summary["runtime_s"] = time.perf_counter() - t0
     _write_json(out / "summary.json", summary)

@@ -27,6 +27,7 @@ visible neighbours instead, across shells.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -119,6 +120,7 @@ def run_constellation_study(
     step_s: float | None = None,
     q_values: tuple[float, ...] = (0.0, 1e-8),
     joint: bool = True,
+    workers: int | None = None,
     progress: bool = True,
 ) -> ConstellationStudy:
     """Run the constellation study (see the module docstring).
@@ -137,18 +139,22 @@ def run_constellation_study(
         White-acceleration intensities [m^2/s^3] of the per-satellite PCRB.
     joint : bool
         Compute the exact joint Q = 0 bound of every shell.
+    workers : int, optional
+        Processes for the joint bound (at most 2: anchored and anchorless run side by side;
+        default: the CPU count).
     progress : bool
         Print progress to stderr.
     """
     from dyncrb.bounds.crb import crb_neighbours_known
-    from dyncrb.bounds.dynamic import per_satellite_pcrb
+    from dyncrb.bounds.dynamic import per_satellite_position_rcrb
     from dyncrb.bounds.joint import step_transition_matrices
     from dyncrb.bounds.pcrb import white_acceleration_factor
+    from dyncrb.measurement import RangeModel
     from dyncrb.propagation.elements import rv_to_elements
     from dyncrb.propagation.frames import inertial_to_geodetic
     from dyncrb.propagation.j2 import propagate_numerical
     from dyncrb.propagation.trajectory import Trajectory
-    from dyncrb.simulation import initial_scenario_states, range_model, scenario_links
+    from dyncrb.simulation import initial_scenario_states
 
     t_start = time.perf_counter()
     if orbits is not None and duration_s is not None:
@@ -164,7 +170,7 @@ def run_constellation_study(
     const = sc.constellation
     catalogue = getattr(const, "kind", "") == "catalogue"
     t = sc.t_s
-    st = Stages(7 if joint else 6, enabled=progress)
+    st = Stages(5 + int(joint) + int(catalogue), enabled=progress)
     timings: dict[str, float] = {}
 
     with st.stage(f"propagating {const.n_sats} satellites with STMs over {t.size} epochs "
@@ -181,33 +187,48 @@ def run_constellation_study(
             sgp4_diff = np.max(np.linalg.norm(r_sgp4 - traj.r_m, axis=-1), axis=1) / 1e3
             del r_sgp4
     with st.stage("links, stations and instantaneous bounds"):
-        links = scenario_links(sc, const, traj.r_m[0])
-        model = range_model(sc, traj, links)
-        F = {"anchored": model.per_satellite_fim(traj.r_m),
-             "anchorless": model.without_stations().per_satellite_fim(traj.r_m)}
+        model = RangeModel.from_scenario(sc, traj)
+        links = model.links
+        F = {"anchored": model.position_fim(traj.r_m),
+             "anchorless": model.without_stations().position_fim(traj.r_m)}
         conv = sc.measurement.rcrb_convention
         inst = {k: crb_neighbours_known(v).rcrb_m(conv) for k, v in F.items()}
     with st.stage(f"per-satellite PCRB for q = {', '.join(f'{q:g}' for q in q_values)}"):
         t0 = time.perf_counter()
         per_sat = {}
+        F_both = np.stack([F[k] for k in CASES], axis=1)  # both cases in one pass
         for q in q_values:
             G = white_acceleration_factor(sc.time.step_s, q) if q > 0 else None
-            per_sat[q] = {k: per_satellite_pcrb(t, Phi, F[k], G=G).position_rcrb_m()
-                          for k in CASES}
+            x = per_satellite_position_rcrb(t, Phi, F_both, G=G)
+            per_sat[q] = {k: x[:, c] for c, k in enumerate(CASES)}
+        del F_both
         timings["per_satellite_pcrb_s"] = time.perf_counter() - t0
     joint0 = None
     if joint:
-        from dyncrb.bounds.graph import joint_pcrb_graph
+        # plane labels as the ordering hint (+grid shells are rings of planes)
+        levels = (np.asarray(const.assignment.plane) if catalogue else
+                  np.concatenate([sh.plane_slot()[0] for sh in const.shells]))
+        del F  # the per-satellite FIMs are not needed any more (0.8 GB for 9341 satellites)
+        _JOINT_INPUTS.update(t=t, r=traj.r_m, v=traj.v_m_s, Phi=Phi, model=model,
+                             levels=levels, reporter=_epoch_reporter(progress, t.size))
+        n_proc = max(1, min(2, workers if workers is not None else (os.cpu_count() or 1)))
+        with st.stage(f"exact joint PCRB, Q = 0, every shell ({t.size} epochs x 2, "
+                      f"{n_proc} process{'es' if n_proc > 1 else ''})"):
+            try:
+                if n_proc > 1:
+                    import multiprocessing as mp
 
-        with st.stage(f"exact joint PCRB, Q = 0, every shell ({t.size} epochs x 2)"):
+                    # fork: the children share the parent's arrays (copy on write)
+                    with mp.get_context("fork").Pool(n_proc) as pool:
+                        done = pool.map(_joint_case, CASES)
+                else:
+                    done = [_joint_case(c) for c in CASES]
+            finally:
+                _JOINT_INPUTS.clear()
             joint0 = {}
-            for case, gauge in (("anchored", "none"), ("anchorless", "rotation_z")):
-                t0 = time.perf_counter()
-                m = model if case == "anchored" else model.without_stations()
-                D, L = m.information_blocks(traj.r_m)
-                jb = joint_pcrb_graph(t, traj.r_m, traj.v_m_s, Phi, links, D, L, gauge=gauge)
-                joint0[case] = jb.position_rcrb_m()
-                timings[f"joint_q0_{case}_s"] = time.perf_counter() - t0
+            for case, (x, dt) in zip(CASES, done, strict=True):
+                joint0[case] = x
+                timings[f"joint_q0_{case}_s"] = dt
     with st.stage("geometry for the figures"):
         el = rv_to_elements(traj.r_m[0], traj.v_m_s[0], GM_EARTH_M3_S2)
         lat, lon = inertial_to_geodetic(traj.r_m[-1:], model.era_rad[-1:])
@@ -233,6 +254,47 @@ def run_constellation_study(
         raan_deg=np.degrees(el["raan_rad"]), u_deg=np.degrees(el["u_rad"]),
         lat_deg=np.degrees(np.asarray(lat)[0]), lon_deg=np.degrees(np.asarray(lon)[0]),
         sgp4_vs_j2_km=sgp4_diff, info=info)
+
+
+#: inputs of the joint bound, set by the parent before the worker processes fork
+_JOINT_INPUTS: dict[str, Any] = {}
+
+
+def _joint_case(case: str) -> tuple[FloatArray, float]:
+    """The exact joint Q = 0 bound of one case (``anchored``: absolute; ``anchorless``:
+    relative to each shell's rotation about z), ``sqrt(tr P_pos)`` (n_times, n_sats)."""
+    from dyncrb.bounds.graph import joint_pcrb_graph
+
+    t0 = time.perf_counter()
+    g = _JOINT_INPUTS
+    m = g["model"] if case == "anchored" else g["model"].without_stations()
+    D, L = m.information_blocks(g["r"])
+    jb = joint_pcrb_graph(g["t"], g["r"], g["v"], g["Phi"], m.links, D, L,
+                          gauge="none" if case == "anchored" else "rotation_z",
+                          levels=g["levels"], progress=g["reporter"](case))
+    del D, L
+    return jb.position_rcrb_m(), time.perf_counter() - t0
+
+
+def _epoch_reporter(enabled: bool, n_t: int) -> Any:
+    """A ``progress(k, n)`` callback printing every 10 % of the epochs of a joint bound."""
+    import sys
+
+    def make(case: str) -> Any:
+        if not enabled:
+            return None
+        t0 = time.perf_counter()
+        step = max(1, n_t // 10)
+
+        def report(k: int, n: int) -> None:
+            if k % step == 0 or k == n:
+                sys.stderr.write(f"\n    joint PCRB ({case}): epoch {k}/{n}, "
+                                 f"{time.perf_counter() - t0:.0f} s")
+                sys.stderr.flush()
+
+        return report
+
+    return make
 
 
 def _stats(last: FloatArray) -> dict[str, Any]:

@@ -132,3 +132,35 @@ def test_batched_over_leading_axes(rng):
     out = predict_information(J, F)
     for k in range(3):
         assert_allclose(out[k], np.linalg.inv(F[k] @ np.linalg.inv(J[k]) @ F[k].T), rtol=1e-10)
+
+
+@pytest.mark.parametrize("q", [0.0, 1e-8])
+def test_streaming_position_rcrb_is_bit_identical(q):
+    # per_satellite_position_rcrb keeps no per-epoch matrices but must give exactly the numbers
+    # of per_satellite_pcrb(...).position_rcrb_m(), case by case along its batch axis
+    import math
+
+    from dyncrb.bounds.dynamic import per_satellite_pcrb, per_satellite_position_rcrb
+    from dyncrb.bounds.joint import step_transition_matrices
+    from dyncrb.bounds.pcrb import white_acceleration_factor
+    from dyncrb.constellation import Constellation, WalkerShell
+    from dyncrb.measurement import RangeModel
+    from dyncrb.propagation import initial_states, propagate_numerical
+    from dyncrb.topology import LinkConstraints, link_mask, plus_grid_links
+
+    const = Constellation([WalkerShell(8, 6, 1, 1200e3, math.radians(53.0))])
+    t = np.arange(20) * 60.0
+    tr = propagate_numerical(*initial_states(const), t, with_stm=True)
+    Phi = step_transition_matrices(tr.stm)
+    links = plus_grid_links(const)
+    act, _ = link_mask(tr.r_m, links, LinkConstraints(max_range_m=8000e3))
+    act[3:6, ::3] = False  # some outages: singular satellites early on
+    F = RangeModel.from_arrays(t, links, act, const.n_sats, 1.83).position_fim(tr.r_m)
+    F2 = np.stack([F, 2.0 * F], axis=1)  # two cases on a batch axis
+    G = white_acceleration_factor(60.0, q) if q > 0 else None
+    got = per_satellite_position_rcrb(t, Phi, F2, G=G)
+    for c in range(2):
+        ref = per_satellite_pcrb(t, Phi, F2[:, c], G=G).position_rcrb_m()
+        np.testing.assert_array_equal(got[:, c], ref)
+    assert np.isinf(got[0]).all()
+    assert np.isfinite(got[-1]).mean() > 0.5

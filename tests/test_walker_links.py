@@ -176,3 +176,43 @@ def test_ground_visibility_matches_brute_force(mode, rng):
                     expect.append((t, s_, k))
     assert len(expect) > 20
     assert sorted(zip(*[x.tolist() for x in got], strict=True)) == sorted(expect)
+
+
+def _sequential_heads(active, length, links, n_sats, heads):
+    """The plain sequential greedy (shortest first, both ends' heads), epoch by epoch."""
+    out = active.copy()
+    for it in range(active.shape[0]):
+        used = np.zeros(n_sats, dtype=int)
+        keep = np.zeros(links.shape[0], dtype=bool)
+        for k in np.argsort(np.where(active[it], length[it], np.inf), kind="stable"):
+            if not active[it, k]:
+                break
+            i, j = links[k]
+            if used[i] < heads and used[j] < heads:
+                keep[k] = True
+                used[i] += 1
+                used[j] += 1
+        out[it] = keep
+    return out
+
+
+@pytest.mark.parametrize("heads", [1, 2, 3])
+def test_head_limit_is_the_sequential_greedy(heads):
+    # random satellites and random candidate links: many over-subscribed satellites
+    rng = np.random.default_rng(7)
+    n, n_t = 60, 4
+    r = rng.normal(size=(n_t, n, 3))
+    r *= 7000e3 / np.linalg.norm(r, axis=-1, keepdims=True)
+    pairs = np.unique(np.sort(rng.integers(0, n, size=(400, 2)), axis=1), axis=0)
+    links = pairs[pairs[:, 0] != pairs[:, 1]]
+    cons = LinkConstraints(max_heads=heads, grazing_height_m=0.0, earth_radius_m=1.0)
+    active, length = link_mask(r, links, cons)
+    no_limit, _ = link_mask(r, links, LinkConstraints(max_heads=64, grazing_height_m=0.0,
+                                                      earth_radius_m=1.0))
+    ref = _sequential_heads(no_limit, length, links, n, heads)
+    np.testing.assert_array_equal(active, ref)
+    deg = np.zeros((n_t, n), dtype=int)
+    for it in range(n_t):
+        np.add.at(deg[it], links[active[it]].ravel(), 1)
+    assert deg.max() <= heads
+    assert active.sum() < no_limit.sum()

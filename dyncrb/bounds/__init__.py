@@ -7,7 +7,11 @@ from dyncrb.bounds.crb import (
     rcrb_from_trace,
     trace_inverse_3x3,
 )
-from dyncrb.bounds.dynamic import PerSatelliteBound, per_satellite_pcrb
+from dyncrb.bounds.dynamic import (
+    PerSatelliteBound,
+    per_satellite_pcrb,
+    per_satellite_position_rcrb,
+)
 from dyncrb.bounds.fim import identifiability, joint_fim, per_satellite_fim, range_jacobian
 from dyncrb.bounds.gauge import gauge_analysis
 from dyncrb.bounds.graph import joint_pcrb_graph
@@ -49,6 +53,7 @@ __all__ = [
     "pcrb_information",
     "per_satellite_fim",
     "per_satellite_pcrb",
+    "per_satellite_position_rcrb",
     "predict_information",
     "range_jacobian",
     "rcrb_from_trace",

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dyncrb._typing import BoolArray, FloatArray
-from dyncrb.bounds.pcrb import covariance_bound, pcrb_information
+from dyncrb.bounds.pcrb import _sym, covariance_bound, pcrb_information, predict_information
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,4 +80,56 @@ def per_satellite_pcrb(
                              singular=singular)
 
 
-__all__ = ["PerSatelliteBound", "per_satellite_pcrb", "position_information"]
+def per_satellite_position_rcrb(
+    t_s: FloatArray,
+    Phi: FloatArray,
+    fim_pos: FloatArray,
+    *,
+    G: FloatArray | None = None,
+    J0: FloatArray | None = None,
+) -> FloatArray:
+    """``sqrt(tr P_pos)`` [m] of :func:`per_satellite_pcrb`, epoch by epoch, in O(n_sats) memory.
+
+    The same recursion and inversion as :func:`per_satellite_pcrb` (results bit-identical
+    to its ``position_rcrb_m()``), but the information and covariance of every epoch are not
+    kept: for 9341 satellites over one orbit that is 3 GB less per call.  Several cases that
+    share the dynamics (anchored and anchorless, say) can go in one call along batch axes.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (n_times,)
+    Phi : ndarray, shape (n_times - 1, n_sats, 6, 6)
+        STMs from epoch k to k + 1.
+    fim_pos : ndarray, shape (n_times, ..., n_sats, 3, 3)
+        Position FIMs [1/m^2]; the axes between epochs and satellites are batch axes.
+    G, J0 :
+        As :func:`per_satellite_pcrb` (``J0`` broadcast against ``(..., n_sats, 6, 6)``).
+
+    Returns
+    -------
+    ndarray, shape (n_times, ..., n_sats)
+        ``inf`` where the information is singular.
+    """
+    fim = np.asarray(fim_pos, dtype=float)
+    n_t = fim.shape[0]
+    if Phi.shape[0] != n_t - 1 or np.asarray(t_s).shape[0] != n_t:
+        from dyncrb._validation import ParameterError
+
+        raise ParameterError(f"Phi has {Phi.shape[0]} steps and t_s {np.asarray(t_s).shape[0]} "
+                             f"epochs for {n_t} epochs of fim_pos; need n_times - 1 and n_times")
+    batch = fim.shape[1:-2]
+    J = np.zeros((*batch, 6, 6)) if J0 is None else np.broadcast_to(J0, (*batch, 6, 6))
+    out = np.empty((n_t, *batch))
+    for k in range(n_t):  # sequential in time; vectorised over cases and satellites
+        Jm = position_information(fim[k])
+        if k == 0:
+            J = _sym(J + Jm)
+        else:
+            J = predict_information(J, Phi[k - 1], G, F_inv=np.linalg.inv(Phi[k - 1])) + Jm
+        P, _ = covariance_bound(J)
+        out[k] = np.sqrt(np.trace(P[..., :3, :3], axis1=-2, axis2=-1))
+    return out
+
+
+__all__ = ["PerSatelliteBound", "per_satellite_pcrb", "per_satellite_position_rcrb",
+           "position_information"]

@@ -223,25 +223,53 @@ def link_mask(
         r1, r2, constraints.earth_radius_m + constraints.grazing_height_m
     ) & (length <= constraints.max_range_m)
     n_t, n_sats = r_m.shape[:2]
+    heads = constraints.max_heads
     ends = np.concatenate([links[:, 0], links[:, 1]])
     flat = (np.arange(n_t)[:, None] * n_sats + ends[None, :]).ravel()
     deg = np.bincount(flat, weights=np.concatenate([active, active], axis=1).ravel(),
                       minlength=n_t * n_sats).reshape(n_t, n_sats)
-    over = np.nonzero((deg > constraints.max_heads).any(axis=1))[0]
-    for it in over:  # rare: only epochs where some satellite has more links than heads
-        order = np.argsort(np.where(active[it], length[it], np.inf))
-        used = np.zeros(n_sats, dtype=np.int64)
-        keep = np.zeros(links.shape[0], dtype=bool)
-        for k in order:
-            if not active[it, k]:
-                break
-            i, j = links[k]
-            if used[i] < constraints.max_heads and used[j] < constraints.max_heads:
-                keep[k] = True
-                used[i] += 1
-                used[j] += 1
-        active[it] = keep
+    over = np.nonzero((deg > heads).any(axis=1))[0]
+    for it in over:  # only epochs where some satellite has more links than heads
+        # greedy, shortest first: a link whose two ends have no more links than heads is
+        # always kept and never competes (its ends' limits never bind), so only the links
+        # touching an over-subscribed satellite are matched, with the heads left over
+        act = np.flatnonzero(active[it])
+        busy = deg[it] > heads
+        contested = act[busy[links[act, 0]] | busy[links[act, 1]]]
+        free = heads - np.bincount(links[np.setdiff1d(act, contested)].ravel(),
+                                   minlength=n_sats)
+        kept = contested[_greedy_b_matching_index(links[contested], length[it, contested],
+                                                  free)]
+        active[it, np.setdiff1d(contested, kept)] = False
     return active, length
+
+
+def _greedy_b_matching_index(pairs: IntArray, length: FloatArray, free: IntArray) -> IntArray:
+    """Indices of the pairs kept by the greedy shortest-first b-matching with ``free[v]``
+    heads at vertex ``v`` (see :func:`_greedy_b_matching`; ties by (length, i, j))."""
+    order = np.lexsort((pairs[:, 1], pairs[:, 0], length))
+    idx = order
+    pp = pairs[order]
+    rank = np.arange(pp.shape[0])
+    free = np.array(free, dtype=np.int64)
+    n = free.size
+    keep: list[IntArray] = []
+    alive0 = (free[pp[:, 0]] > 0) & (free[pp[:, 1]] > 0)
+    pp, rank, idx = pp[alive0], rank[alive0], idx[alive0]
+    while pp.shape[0]:
+        e = pp.ravel()
+        r2 = np.repeat(rank, 2)
+        o = np.lexsort((r2, e))
+        se = e[o]
+        start = np.searchsorted(se, se, side="left")
+        pos = np.empty_like(o)
+        pos[o] = np.arange(o.size) - start
+        dom = (pos < free[e]).reshape(-1, 2).all(axis=1)
+        keep.append(idx[dom])
+        free -= np.bincount(pp[dom].ravel(), minlength=n)
+        alive = ~dom & (free[pp[:, 0]] > 0) & (free[pp[:, 1]] > 0)
+        pp, rank, idx = pp[alive], rank[alive], idx[alive]
+    return np.sort(np.concatenate(keep)) if keep else np.zeros(0, dtype=np.int64)
 
 
 def _greedy_b_matching(pairs: IntArray, length: FloatArray, n: int, heads: int) -> IntArray:

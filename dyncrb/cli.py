@@ -40,8 +40,31 @@ def _add_scenario(p: argparse.ArgumentParser, *, catalogue: bool = True) -> None
                    "keep them, with line-of-sight links to their nearest neighbours)")
 
 
+def _report_catalogue(sc: object, quiet: bool) -> None:
+    """One stderr line per catalogue note (duplicates dropped ...) and the shells found."""
+    if not sc.constellation_source.is_catalogue:  # type: ignore[attr-defined]
+        return
+    const = sc.constellation  # type: ignore[attr-defined]
+    for note in const.catalogue.notes:
+        print(f"dyncrb: note: {const.source}: {note}", file=sys.stderr)
+    if not quiet:
+        reasons = ", ".join(f"{k.lower().replace('_', ' ')} {v}" for k, v in
+                            const.assignment.reason_counts().items())
+        print(f"dyncrb: {const.n_sats} satellites from {const.source} at {sc.time.epoch} UTC "
+              f"(epoch): {len(const.shell_fits)} shells, {const.n_unassigned} in no shell"
+              f"{' (' + reasons + ')' if reasons else ''}"
+              f"{f', {const.n_dropped} dropped' if const.n_dropped else ''}",
+              file=sys.stderr)
+
+
 def _load_scenario(args: argparse.Namespace) -> object:
     """The scenario named by --scenario / --tle / --omm, with --epoch applied."""
+    sc = _load_scenario_only(args)
+    _report_catalogue(sc, bool(getattr(args, "quiet", False)))
+    return sc
+
+
+def _load_scenario_only(args: argparse.Namespace) -> object:
     from dyncrb.scenario import catalogue_scenario, load_scenario, with_epoch
 
     drop = bool(getattr(args, "drop_unassigned", False))
@@ -505,8 +528,24 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``dyncrb`` command; returns the exit code."""
+    import warnings
+
     parser = _build_parser()
     args = parser.parse_args(argv)
+
+    def one_line_warning(message: Warning | str, category: type[Warning], *_a: object,
+                         **_k: object) -> None:
+        print(f"dyncrb: warning: {' '.join(str(message).split())}", file=sys.stderr)
+
+    saved, warnings.showwarning = warnings.showwarning, one_line_warning
+    try:
+        return _dispatch(args)
+    finally:
+        warnings.showwarning = saved
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    """Run the command; user errors become one line and exit code 2."""
     try:
         if args.command == "paper":
             return _cmd_paper(args)

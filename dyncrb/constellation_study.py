@@ -84,6 +84,7 @@ class ConstellationStudy:
     lat_deg: FloatArray
     lon_deg: FloatArray
     sgp4_vs_j2_km: FloatArray | None = None
+    unassigned_reasons: dict[str, int] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
 
 
@@ -253,7 +254,8 @@ def run_constellation_study(
         joint_q0=joint0, links_per_epoch=links_per_epoch,
         raan_deg=np.degrees(el["raan_rad"]), u_deg=np.degrees(el["u_rad"]),
         lat_deg=np.degrees(np.asarray(lat)[0]), lon_deg=np.degrees(np.asarray(lon)[0]),
-        sgp4_vs_j2_km=sgp4_diff, info=info)
+        sgp4_vs_j2_km=sgp4_diff, info=info,
+        unassigned_reasons=const.assignment.reason_counts() if catalogue else {})
 
 
 #: inputs of the joint bound, set by the parent before the worker processes fork
@@ -271,7 +273,8 @@ def _joint_case(case: str) -> tuple[FloatArray, float]:
     D, L = m.information_blocks(g["r"])
     jb = joint_pcrb_graph(g["t"], g["r"], g["v"], g["Phi"], m.links, D, L,
                           gauge="none" if case == "anchored" else "rotation_z",
-                          levels=g["levels"], progress=g["reporter"](case))
+                          levels=g["levels"], progress=g["reporter"](case),
+                          position_only=True)
     del D, L
     return jb.position_rcrb_m(), time.perf_counter() - t0
 
@@ -330,6 +333,7 @@ def constellation_summary(res: ConstellationStudy, scenario: Scenario) -> dict[s
         "n_satellites": len(res.sat_ids),
         "shells": res.shells,
         "unassigned": int(np.sum(res.shell < 0)),
+        "unassigned_reasons": res.unassigned_reasons,
         "dropped": res.info.get("n_dropped", 0),
         "links_per_epoch": float(np.mean(res.links_per_epoch)),
         "instantaneous": inst,

@@ -389,3 +389,15 @@ def test_nearest_visible_input_errors():
         nearest_visible_links(np.zeros((2, 4, 3)), LinkConstraints())
     with pytest.raises(ParameterError, match="max_heads"):
         nearest_visible_links(np.zeros((4, 3)), LinkConstraints(), max_heads=-1)
+
+
+def test_position_only_keeps_the_same_numbers(cases):
+    case = cases["two_shells"]
+    D, L = _model(case, True).information_blocks(case.r)
+    args = (case.t, case.r, case.v, case.Phi, case.links, D, L)
+    full = joint_pcrb_graph(*args, levels=case.levels)
+    pos = joint_pcrb_graph(*args, levels=case.levels, position_only=True)
+    assert pos.cov.shape == (*full.cov.shape[:2], 3, 3)
+    np.testing.assert_array_equal(pos.cov, full.cov[..., :3, :3])
+    np.testing.assert_array_equal(pos.position_rcrb_m(), full.position_rcrb_m())
+    np.testing.assert_array_equal(pos.singular_sat, full.singular_sat)

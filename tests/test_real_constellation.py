@@ -193,3 +193,29 @@ def test_cli_bad_catalogue_is_one_line(tmp_path: Path,
     assert len(err) == 1
     assert "bad.tle" in err[0]
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_cli_reports_duplicates_and_epoch_spread_in_one_line_each(tmp_path: Path) -> None:
+    import datetime as dt
+    import subprocess
+    import sys
+
+    new, _ = walker_tle(SHELLS[:1], first_catalog_number=61001,
+                        epoch=dt.datetime(2026, 1, 12, tzinfo=dt.UTC))
+    dup, _ = walker_tle(SHELLS[:1], first_catalog_number=61001,
+                        epoch=dt.datetime(2026, 1, 11, tzinfo=dt.UTC))
+    old, _ = walker_tle(SHELLS[1:], first_catalog_number=62001,
+                        epoch=dt.datetime(2026, 1, 2, tzinfo=dt.UTC))
+    path = tmp_path / "dup.tle"
+    path.write_text(dup + new + old, encoding="utf-8")
+    out = tmp_path / "x.npz"
+    p = subprocess.run([sys.executable, "-m", "dyncrb.cli", "simulate", "--tle", str(path),
+                        "--duration-s", "60", "--out", str(out), "--quiet"],
+                       capture_output=True, text=True, check=False)
+    assert p.returncode == 0, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert any(ln.startswith("dyncrb: warning: ") and "days" in ln for ln in lines), lines
+    assert any(ln.startswith("dyncrb: note: ") and "newest" in ln for ln in lines), lines
+    assert not any("Traceback" in ln or "UserWarning" in ln for ln in lines), lines
+    with np.load(out) as z:
+        assert z["sat_id"].shape == (SHELLS[0].n_sats + SHELLS[1].n_sats,)

@@ -437,6 +437,7 @@ def joint_pcrb_graph(
     levels: IntArray | None = None,
     progress: Any = None,
     rcond: float = 1e-12,
+    position_only: bool = False,
 ) -> JointBound:
     """Exact joint PCRB with deterministic dynamics (Q = 0) for any sparse link graph.
 
@@ -480,6 +481,10 @@ def joint_pcrb_graph(
         to unit diagonal falls below ``rcond`` (as :func:`~dyncrb.bounds.pcrb.covariance_bound`),
         or when a rigid rotation outside the gauge carries a scaled Rayleigh quotient below
         ``1e-12`` (as :func:`~dyncrb.bounds.joint.joint_pcrb_sparse`).
+    position_only : bool
+        Keep only the 3 x 3 position blocks in ``cov`` (n_t, n, 3, 3): a quarter of the memory
+        (0.4 GB instead of 1.5 GB for 9341 satellites over one orbit); the numbers are the
+        same.
 
     Returns
     -------
@@ -512,18 +517,20 @@ def joint_pcrb_graph(
         t_s, r_m, v_m_s, Phi, links, D_meas, L_meas, J0_diag, gauge, levels)
     with threadpool_limits(limits=1, user_api="blas"):
         return _joint_pcrb_graph(t_s, r_m, v_m_s, Phi, links, D_meas, L_meas, J0, gauge,
-                                 hint, progress, rcond)
+                                 hint, progress, rcond, position_only)
 
 
 def _joint_pcrb_graph(t_s: FloatArray, r_m: FloatArray, v_m_s: FloatArray, Phi: FloatArray,
                       links: IntArray, D_meas: FloatArray, L_meas: FloatArray, J0: FloatArray,
-                      gauge: str, hint: IntArray | None, progress: Any, rcond: float
-                      ) -> JointBound:
+                      gauge: str, hint: IntArray | None, progress: Any, rcond: float,
+                      position_only: bool = False) -> JointBound:
     n_t, n = r_m.shape[:2]
     nl = links.shape[0]
     D = J0.copy()
     L = np.zeros((nl, 6, 6))
-    cov = np.full((n_t, n, 6, 6), np.inf)
+    dim = 3 if position_only else 6
+    cov = np.full((n_t, n, dim, dim), np.inf)
+    cov_k = np.full((1, n, 6, 6), np.inf)  # one epoch's 6 x 6 blocks
     singular_sat = np.zeros((n_t, n), dtype=bool)
     gauged = np.zeros((n_t, n), dtype=bool)
     anchor = np.any(J0 != 0.0, axis=(1, 2))
@@ -582,10 +589,11 @@ def _joint_pcrb_graph(t_s: FloatArray, r_m: FloatArray, v_m_s: FloatArray, Phi: 
         Ds = s[:, :, None] * D * s[:, None, :]
         Ls = s[links[:, 0], :, None] * L * s[links[:, 1], None, :]
         # lone satellites (no link has measured): 6 x 6 each, vectorised
+        cov_k[:] = np.inf
         one = lay.singletons[~sing_c[lay.label[lay.singletons]]]
         if one.size:
-            _lone_satellites(k, one, D, r_m[k], v_m_s[k], free_c[lay.label[one]], gauge,
-                             rcond, cov, sing_c, lay.label)
+            _lone_satellites(0, one, D, r_m[k], v_m_s[k], free_c[lay.label[one]], gauge,
+                             rcond, cov_k, sing_c, lay.label)
         for comp in lay.components:
             c = lay.label[comp.sats[0]]
             if sing_c[c]:
@@ -597,10 +605,11 @@ def _joint_pcrb_graph(t_s: FloatArray, r_m: FloatArray, v_m_s: FloatArray, Phi: 
             if G is None:
                 sing_c[c] = True
             else:
-                cov[k, comp.sats] = G
+                cov_k[0, comp.sats] = G
         singular_sat[k] = sing_c[lay.label]
         gauged[k] = free_c[lay.label] & bool(gauge_axes) & ~singular_sat[k]
-        cov[k, singular_sat[k]] = np.inf
+        cov_k[0, singular_sat[k]] = np.inf
+        cov[k] = cov_k[0, :, :dim, :dim]
         if progress is not None:
             progress(k + 1, n_t)
     return JointBound(t_s=t_s, cov=cov, gauge=gauge, singular=singular_sat.any(axis=1),

@@ -1,4 +1,4 @@
-"""Time and reference frames (the only place besides scenario loading that uses astropy).
+"""Time and reference frames (with scenario and catalogue loading, the only users of astropy).
 
 The propagation frame
 ---------------------

@@ -35,8 +35,9 @@ import numpy as np
 
 import dyncrb
 from dyncrb.bounds.graph import _flops, _GraphLayout, joint_pcrb_graph
-from dyncrb.bounds.joint import joint_pcrb_sparse, measurement_blocks, step_transition_matrices
+from dyncrb.bounds.joint import joint_pcrb_sparse, step_transition_matrices
 from dyncrb.constellation import Constellation, WalkerShell
+from dyncrb.measurement import RangeModel
 from dyncrb.propagation import initial_states, propagate_numerical
 from dyncrb.propagation.frames import ecef_to_inertial
 from dyncrb.topology import LinkConstraints, ground_visibility, link_mask, plus_grid_links
@@ -125,7 +126,6 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     res: dict[str, dict[str, float]] = {}
     sc = dyncrb.load_scenario()
-    g = sc.measurement.gamma_per_m2
     print(f"{os.cpu_count()} CPUs; {platform.platform()}", flush=True)
 
     # ---- (1) Starlink Phase 1 -----------------------------------------------------------
@@ -134,28 +134,26 @@ def main(argv: list[str] | None = None) -> int:
     t = sc.t_s[:n_ep]
     r0, v0 = initial_states(const, "osculating")
     traj = propagate_numerical(r0, v0, t, with_stm=True)
-    geo = dyncrb.scenario_geometry(sc, traj)
+    model = RangeModel.from_scenario(sc, traj)
+    models = {"anchored": model, "anchorless": model.without_stations()}
+    links = model.links
     Phi = step_transition_matrices(traj.stm)
-    gs = {"gs_visible": geo.gs_visible, "r_gs_m": geo.r_gs_m}
     plane = const.shells[0].plane_slot()[0]
     print(f"Starlink Phase 1: {const.n_sats} satellites, {n_ep} epochs", flush=True)
-    blocks = {c: measurement_blocks(traj.r_m, geo.links, geo.link_active, g,
-                                    *((geo.gs_visible, geo.r_gs_m) if c == "anchored" else ()))
-              for c in ("anchored", "anchorless")}
+    blocks = {c: m.information_blocks(traj.r_m) for c, m in models.items()}
     gauge = {"anchored": "none", "anchorless": "rotation_z"}
     _case_runs(res, "p1_sparse_plane_banded", {
-        c: (lambda p, c=c: joint_pcrb_sparse(const, t, traj.r_m, traj.v_m_s, Phi, geo.links,
-                                             geo.link_active, g, gauge=gauge[c], progress=p,
-                                             **(gs if c == "anchored" else {})))
+        c: (lambda p, c=c: joint_pcrb_sparse(const, models[c], traj.r_m, traj.v_m_s, Phi,
+                                             gauge=gauge[c], progress=p))
         for c in gauge}, n_ep)
     for name, lv in (("graph_planes", plane), ("graph_cuthill_mckee", None)):
         _case_runs(res, f"p1_{name}", {
             c: (lambda p, c=c, lv=lv: joint_pcrb_graph(
-                t, traj.r_m, traj.v_m_s, Phi, geo.links, *blocks[c], gauge=gauge[c], levels=lv,
+                t, traj.r_m, traj.v_m_s, Phi, links, *blocks[c], gauge=gauge[c], levels=lv,
                 progress=p))
             for c in gauge}, n_ep)
     for name, lv in (("planes", plane), ("cuthill_mckee", None)):
-        lay = _GraphLayout(const.n_sats, geo.links, np.ones(len(geo.links), bool),
+        lay = _GraphLayout(const.n_sats, links, np.ones(len(links), bool),
                            None if lv is None else np.asarray(lv))
         comp = lay.components[0]
         res[f"p1_layout_{name}"] = {"levels": int(comp.sizes.size),
@@ -179,8 +177,11 @@ def main(argv: list[str] | None = None) -> int:
     active, _ = link_mask(traj.r_m, links, LinkConstraints(max_heads=4, max_range_m=5016e3))
     Phi = step_transition_matrices(traj.stm)
     vis, r_gs = _stations(sc, t, traj.r_m)
-    blocks = {"anchored": measurement_blocks(traj.r_m, links, active, g, vis, r_gs),
-              "anchorless": measurement_blocks(traj.r_m, links, active, g)}
+    m = sc.measurement
+    model = RangeModel.from_arrays(t, links, active, n, m.sigma_m, sigma_gs_m=m.sigma_gs_m,
+                                   gs_visible=vis, r_gs_m=r_gs)
+    blocks = {"anchored": model.information_blocks(traj.r_m),
+              "anchorless": model.without_stations().information_blocks(traj.r_m)}
     _case_runs(res, "multi_graph_planes", {
         c: (lambda p, c=c: joint_pcrb_graph(t, traj.r_m, traj.v_m_s, Phi, links, *blocks[c],
                                             gauge=gauge[c], levels=plane, progress=p))

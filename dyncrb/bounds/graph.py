@@ -461,7 +461,7 @@ def joint_pcrb_graph(
         (``D_i + sum_l L_l``); where it is non-zero (> 1e-9 of ``tr D_i``) the satellite's
         component counts as anchored from then on.
     J0_diag : ndarray, shape (n, 6, 6) or (6, 6), optional
-        Block-diagonal prior information at ``t_0``; default flat.  A satellite with a
+        (:meth:`~dyncrb.measurement.model.RangeModel.information_blocks`).
         non-zero prior block anchors its component.
     gauge : {"none", "rotation_z", "rotations"}
         Rigid rotations removed from every *unanchored* component (its own rotation: each

@@ -12,6 +12,14 @@ The cases are chosen well conditioned so that 1e-8 tests the algorithm, not floa
 rotations about x and y, observed only through J2, otherwise make the anchorless information's
 scaled condition number 1e9-1e13 and both exact paths agree only to 1e-5; the rotation about z
 stays exactly unobservable for any J2), and station ranges ten times as precise as the links.
+
+Known limit (studies/accuracy_graph_joint.py, against a longdouble reference from the same
+float64 inputs): in the anchorless flat-prior cases the first invertible epoch (k = 2: three
+range epochs over 600 s; x/y rotations and translations seen only through the dynamics) has a
+scaled condition number of 5.4e8, not below 1e8 as assumed above.  There both float64 paths
+are 1e-9 to 9e-9 off the accurate bound (either sign; 1-ulp perturbations of the scaled J alone
+move it by 1.3e-9), so graph and dense differ by up to ~1.4e-8 (two_shells).  From k = 3 on
+both agree with the reference to ~1e-11.
 """
 
 from __future__ import annotations

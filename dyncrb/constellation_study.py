@@ -66,7 +66,9 @@ class ConstellationStudy:
     lat_deg, lon_deg : ndarray, shape (n_sats,)
         Sub-satellite points at the last epoch.
     sgp4_vs_j2_km : ndarray, shape (n_times,), optional
-        Largest position difference over satellites between SGP4 and two-body + J2.
+        Largest position difference over satellites between SGP4 and two-body + J2 [km].
+    sgp4_vs_j2_last_km : ndarray, shape (n_sats,), optional
+        That difference of every satellite at the last epoch [km].
     info : dict
     """
 
@@ -84,6 +86,7 @@ class ConstellationStudy:
     lat_deg: FloatArray
     lon_deg: FloatArray
     sgp4_vs_j2_km: FloatArray | None = None
+    sgp4_vs_j2_last_km: FloatArray | None = None
     unassigned_reasons: dict[str, int] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
 
@@ -96,11 +99,13 @@ def _shell_table(const: Any) -> list[dict[str, Any]]:
     if getattr(const, "kind", "") == "catalogue":
         return [f.to_dict() for f in const.shell_fits]
     out = []
-    for k, sh in enumerate(const.shells):
+    for sh in const.shells:
         out.append({"name": sh.name, "inclination_deg": math.degrees(sh.inclination_rad),
                     "altitude_km": sh.altitude_m / 1e3, "n_planes": sh.n_planes,
-                    "sats_per_plane": sh.sats_per_plane, "n_assigned": sh.n_sats,
-                    "phasing_F": sh.phasing, "index": k})
+                    "sats_per_plane": sh.sats_per_plane, "slots_per_plane": sh.sats_per_plane,
+                    "n_assigned": sh.n_sats, "phasing_F": sh.phasing, "phasing_coherence": 1.0,
+                    "fill_fraction": 1.0, "n_planes_occupied": sh.n_planes,
+                    "raan_grid": True})
     return out
 
 
@@ -181,12 +186,14 @@ def run_constellation_study(
         Phi = step_transition_matrices(traj.stm)
         # the step STMs are all that is needed from here (1.5 GB less for 9341 satellites)
         traj = Trajectory(t_s=traj.t_s, r_m=traj.r_m, v_m_s=traj.v_m_s)
-    sgp4_diff = None
+    sgp4_diff = sgp4_last = None
     if catalogue:
         with st.stage("SGP4 over the span, difference to two-body + J2"):
             r_sgp4, _ = const.sgp4_states(t)
-            sgp4_diff = np.max(np.linalg.norm(r_sgp4 - traj.r_m, axis=-1), axis=1) / 1e3
-            del r_sgp4
+            dr = np.linalg.norm(r_sgp4 - traj.r_m, axis=-1) / 1e3  # (n_t, n) [km]
+            sgp4_diff = dr.max(axis=1)
+            sgp4_last = dr[-1]
+            del r_sgp4, dr
     with st.stage("links, stations and instantaneous bounds"):
         model = RangeModel.from_scenario(sc, traj)
         links = model.links
@@ -254,7 +261,7 @@ def run_constellation_study(
         joint_q0=joint0, links_per_epoch=links_per_epoch,
         raan_deg=np.degrees(el["raan_rad"]), u_deg=np.degrees(el["u_rad"]),
         lat_deg=np.degrees(np.asarray(lat)[0]), lon_deg=np.degrees(np.asarray(lon)[0]),
-        sgp4_vs_j2_km=sgp4_diff, info=info,
+        sgp4_vs_j2_km=sgp4_diff, sgp4_vs_j2_last_km=sgp4_last, info=info,
         unassigned_reasons=const.assignment.reason_counts() if catalogue else {})
 
 
@@ -344,6 +351,10 @@ def constellation_summary(res: ConstellationStudy, scenario: Scenario) -> dict[s
             "anchorless_relative": _by_shell(res.joint_q0["anchorless"], res.shell, n_sh)},
         "sgp4_vs_j2_max_km": None if res.sgp4_vs_j2_km is None
         else float(np.max(res.sgp4_vs_j2_km)),
+        "sgp4_vs_j2_last_epoch_km": None if res.sgp4_vs_j2_last_km is None else {
+            "median": float(np.median(res.sgp4_vs_j2_last_km)),
+            "p90": float(np.percentile(res.sgp4_vs_j2_last_km, 90)),
+            "max": float(np.max(res.sgp4_vs_j2_last_km))},
         "runtime_s": res.info["runtime_s"],
         "info": res.info,
         "scenario": scenario.to_dict(),

@@ -23,17 +23,20 @@ def _cell(st: dict | None) -> str:
 
 def tables(s: dict) -> str:
     """The tables of one summary as markdown."""
+    d = s.get("sgp4_vs_j2_max_km")
+    sgp4 = ("" if d is None else
+            f"; SGP4 vs two-body + J2 over the span: max {d:.2f} km")
     out = [(f"{s['n_satellites']} satellites, {len(s['shells'])} shells, {s['unassigned']} in "
            f"no shell ({', '.join(f'{k} {v}' for k, v in s.get('unassigned_reasons', {}).items())}"
-           f"), {s['links_per_epoch']:.0f} active links per epoch; SGP4 vs two-body + J2 "
-           f"over the span: max {s['sgp4_vs_j2_max_km']:.2f} km."), "",
+           f"), {s['links_per_epoch']:.0f} active links per epoch{sgp4}."), "",
            ("| shell | inc [deg] | alt [km] | P | S (slots) | median per plane | assigned | "
            "fill | F | phasing coherence |"), "|---|---|---|---|---|---|---|---|---|---|"]
     for k, sh in enumerate(s["shells"]):
         out.append(f"| {k} | {sh['inclination_deg']:.2f} | {sh['altitude_km']:.1f} | "
-                   f"{sh['n_planes']} | {sh['slots_per_plane']} | {sh['sats_per_plane']:g} | "
-                   f"{sh['n_assigned']} | {sh['fill_fraction']:.2f} | {sh['phasing_F']} | "
-                   f"{sh['phasing_coherence']:.2f} |")
+                   f"{sh['n_planes']} | {sh.get('slots_per_plane', sh['sats_per_plane'])} | "
+                   f"{sh['sats_per_plane']:g} | {sh['n_assigned']} | "
+                   f"{sh.get('fill_fraction', 1.0):.2f} | {sh['phasing_F']} | "
+                   f"{sh.get('phasing_coherence', 1.0):.2f} |")
     rows = [("instantaneous (paper)", s["instantaneous"]["anchored"],
              s["instantaneous"]["anchorless"])]
     rows += [(f"per-satellite PCRB, q = {q} m^2/s^3", v["anchored"], v["anchorless"])
@@ -58,6 +61,14 @@ def tables(s: dict) -> str:
                 st = src["per_shell"][k] if src else None
                 cells.append("n/a" if not st or st["mean_m"] is None else f"{st['mean_m']:.3g}")
         out.append(f"| {k} | " + " | ".join(cells) + " |")
+    if s["unassigned"]:
+        cells = []
+        for case, jcase in (("anchored", "anchored"), ("anchorless", "anchorless_relative")):
+            for src in (s["instantaneous"][case], ps0[case] if ps0 else None,
+                        s["joint_pcrb_q0"][jcase] if s.get("joint_pcrb_q0") else None):
+                st = src.get("unassigned") if src else None
+                cells.append("n/a" if not st or st["mean_m"] is None else f"{st['mean_m']:.3g}")
+        out.append("| in no shell | " + " | ".join(cells) + " |")
     info = s["info"]
     out += ["", "Run time [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in
                                              info["stage_timings_s"].items())

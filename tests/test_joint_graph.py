@@ -19,7 +19,9 @@ range epochs over 600 s; x/y rotations and translations seen only through the dy
 scaled condition number of 5.4e8, not below 1e8 as assumed above.  There both float64 paths
 are 1e-9 to 9e-9 off the accurate bound (either sign; 1-ulp perturbations of the scaled J alone
 move it by 1.3e-9), so graph and dense differ by up to ~1.4e-8 (two_shells).  From k = 3 on
-both agree with the reference to ~1e-11.
+both agree with the reference to ~1e-11.  So at that one epoch of those cases the comparison
+is held to the float64 limit of its conditioning, ``FIRST_EPOCH_RTOL`` (5.4e8 x 1.1e-16 =
+6e-8, rounded up to 1e-7), and to 1e-8 everywhere else.
 """
 
 from __future__ import annotations
@@ -54,6 +56,9 @@ from dyncrb.topology import (
 SIGMA_M = 1.0 / math.sqrt(0.298605)  # the paper's gamma = 298605 km^-2 (sigma = 1.83 m)
 SIGMA_GS_M = SIGMA_M / math.sqrt(10.0)  # station ranges 10x more informative
 RTOL = 1e-8
+#: the first invertible epoch of an unanchored flat-prior component: scaled condition 5.4e8,
+#: float64 limit ~6e-8 (module docstring; studies/accuracy_graph_joint.py)
+FIRST_EPOCH_RTOL = 1e-7
 STEP_S = 300.0
 N_T = 8
 SHELL_A = WalkerShell(8, 8, 1, 1000e3, math.radians(53.0), name="A")
@@ -244,7 +249,16 @@ def test_graph_equals_dense_on_every_component(cases, topology, anchoring, gauge
     ok = ~gr.singular_sat
     assert ok.sum() >= 0.5 * ok.size
     assert np.all(np.isinf(gr.cov[~ok]))
-    assert _max_rel(gr.cov, ref, ok) < RTOL
+    first = np.zeros_like(ok)
+    if prior == "flat" and gauge != "none":
+        # the first epoch at which each relative bound is finite
+        rel = ok & gr.gauge_applied
+        k0 = np.argmax(rel, axis=0)
+        cols = np.flatnonzero(rel.any(axis=0))
+        first[k0[cols], cols] = True
+        if first.any():
+            assert _max_rel(gr.cov, ref, first) < FIRST_EPOCH_RTOL
+    assert _max_rel(gr.cov, ref, ok & ~first) < RTOL
 
 
 @pytest.mark.parametrize("anchoring", ["anchored", "anchorless"])

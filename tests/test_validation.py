@@ -359,8 +359,8 @@ def test_unknown_key_in_links(load_variant: LoadVariant) -> None:
 def test_unknown_table(load_variant: LoadVariant) -> None:
     with pytest.raises(
         ParameterError,
-        match=r"scenario file has unknown key\(s\) linkz; allowed: ground, links, measurement, "
-        "propagation, scenario, shells, time",
+        match=r"scenario file has unknown key\(s\) linkz; allowed: constellation, ground, links, "
+        "measurement, propagation, scenario, shells, time",
     ):
         load_variant(("[links]", "[linkz]"))
 
@@ -392,8 +392,10 @@ def test_wrong_types(load_variant: LoadVariant, old: str, new: str, pattern: str
     [
         ('visibility = "elevation"', 'visibility = "horizon"',
          r"\[ground\]\.visibility = 'horizon' is not one of 'elevation', 'range'"),
+        ('model = "numerical"', 'model = "kepler"',
+         r"\[propagation\]\.model = 'kepler' is not one of 'numerical', 'analytic', 'sgp4'"),
         ('model = "numerical"', 'model = "sgp4"',
-         r"\[propagation\]\.model = 'sgp4' is not one of 'numerical', 'analytic'"),
+         r"\[propagation\]\.model = 'sgp4' needs a catalogue source"),
         ('init = "osculating"', 'init = "brouwer"',
          r"\[propagation\]\.init = 'brouwer' is not one of 'osculating', 'mean'"),
         ('scale = "utc"', 'scale = "gps"', r"\[time\]\.scale = 'gps' is not one of 'utc'"),

@@ -55,21 +55,23 @@ def plot_shells_raan_u(ax: Any, raan_deg: FloatArray, u_deg: FloatArray, shell: 
     return out
 
 
-def _shell_mean(x: FloatArray, sel: IntArray) -> FloatArray:
+def _shell_median(x: FloatArray, sel: IntArray) -> FloatArray:
+    """Median over the satellites ``sel`` of the finite values at each epoch (NaN if none)."""
     y = np.where(np.isfinite(x[:, sel]), x[:, sel], np.nan)
     out = np.full(x.shape[0], np.nan)
     ok = ~np.all(np.isnan(y), axis=1)
-    out[ok] = np.nanmean(y[ok], axis=1)
+    out[ok] = np.nanmedian(y[ok], axis=1)
     return out
 
 
 def plot_bounds_per_shell(ax: Any, t_s: FloatArray, series: dict[str, FloatArray],
                           shell: IntArray, shells: Sequence[dict[str, Any]], *,
                           title: str | None = None) -> dict[str, Any]:
-    """Mean over each shell's satellites of each bound [m] against time (log axis).
+    """Median over each shell's satellites of each bound [m] against time (log axis).
 
     ``series`` maps a bound's label to its array (n_times, n_sats); colour tells the shell,
-    line style the bound.
+    line style the bound.  The median of the finite values: a shell's few poorly linked
+    satellites would dominate a mean.
     """
     from matplotlib.lines import Line2D
 
@@ -79,11 +81,11 @@ def plot_bounds_per_shell(ax: Any, t_s: FloatArray, series: dict[str, FloatArray
     for k, c in enumerate(cols):
         sel = np.flatnonzero(shell == k)
         for (label, x), ls in zip(series.items(), styles, strict=False):
-            (out[(k, label)],) = ax.plot(np.asarray(t_s) / 60.0, _shell_mean(x, sel),
+            (out[(k, label)],) = ax.plot(np.asarray(t_s) / 60.0, _shell_median(x, sel),
                                          color=c, linestyle=ls, linewidth=1.2)
     ax.set_yscale("log")
     ax.set_xlabel("Time [min]")
-    ax.set_ylabel("Shell-mean position bound sqrt(tr P) [m]")
+    ax.set_ylabel("Shell median of sqrt(tr P_pos) [m] (finite values)")
     ax.grid(True, which="both", color="0.88", linewidth=0.5)
     handles = [Line2D([], [], color=c, label=_shell_label(s)) for s, c in
                zip(shells, cols, strict=True)]

@@ -19,7 +19,6 @@ All bounds use a flat prior (no information at t = 0) and ``sqrt(tr P_pos)`` [m]
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -27,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from dyncrb._json import clean_json
 from dyncrb._progress import Stages
 from dyncrb._typing import FloatArray
 from dyncrb._validation import ParameterError, check_int, check_range
@@ -254,19 +254,7 @@ def static_vs_dynamic_summary(res: StaticVsDynamic, scenario: Scenario) -> dict[
         "info": res.info,
         "scenario": scenario.to_dict(),
     }
-    return _clean(out)
-
-
-def _clean(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, np.floating | np.integer):
-        return _clean(x.item())
-    return x
+    return clean_json(out)
 
 
 __all__ = ["StaticVsDynamic", "run_static_vs_dynamic", "static_vs_dynamic_summary"]

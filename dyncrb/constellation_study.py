@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from dyncrb._json import clean_json
 from dyncrb._progress import Stages
 from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError, check_range
@@ -359,19 +360,7 @@ def constellation_summary(res: ConstellationStudy, scenario: Scenario) -> dict[s
         "info": res.info,
         "scenario": scenario.to_dict(),
     }
-    return _clean(out)
-
-
-def _clean(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, np.floating | np.integer):
-        return _clean(x.item())
-    return x
+    return clean_json(out)
 
 
 __all__ = ["ConstellationStudy", "constellation_summary", "mean_period_s",

@@ -103,7 +103,8 @@ def test_cli_study_constellation(tle: Path, tmp_path: Path,
     assert main(["study", "constellation", "--tle", str(tle), "--duration-s", "600",
                  "--step-s", "120", "--workers", "2", "--out", str(out), "--quiet"]) == 0
     s = json.loads((out / "summary.json").read_text(encoding="utf-8"))
-    assert sorted(s["figures"]) == sorted(["shells_raan_u.png", "bounds_per_shell_anchored.png",
+    assert sorted(s["figures"]) == sorted(["shells_raan_u.png", "shells_raan_u_by_shell.png",
+                                           "bounds_per_shell_anchored.png",
                                            "bounds_per_shell_anchorless.png",
                                            "map_per_satellite_pcrb.png"])
     for name in s["figures"]:

@@ -55,6 +55,37 @@ def plot_shells_raan_u(ax: Any, raan_deg: FloatArray, u_deg: FloatArray, shell: 
     return out
 
 
+def plot_shells_faceted(fig: Any, raan_deg: FloatArray, u_deg: FloatArray, shell: IntArray,
+                        shells: Sequence[dict[str, Any]], *, columns: int = 4
+                        ) -> dict[str, Any]:
+    """One small (RAAN, argument of latitude) panel [deg] per shell, and one for the
+    satellites in no shell, on ``fig``; each titled with its fit (inclination / altitude,
+    planes x median per plane, satellites)."""
+    n = len(shells) + int(np.any(shell < 0))
+    rows = -(-n // columns)
+    cols = _colours(len(shells))
+    out: dict[str, Any] = {}
+    for k in range(n):
+        ax = fig.add_subplot(rows, columns, k + 1)
+        sel = shell == k if k < len(shells) else shell < 0
+        colour = cols[k] if k < len(shells) else _UNASSIGNED
+        out[k] = ax.scatter(np.mod(raan_deg[sel], 360.0), np.mod(u_deg[sel], 360.0), s=1.5,
+                            color=colour, rasterized=True)
+        title = (f"{_shell_label(shells[k])} ({int(sel.sum())})" if k < len(shells)
+                 else f"in no shell ({int(sel.sum())})")
+        ax.set_title(title, fontsize="small")
+        ax.set_xlim(0.0, 360.0)
+        ax.set_ylim(0.0, 360.0)
+        ax.set_xticks([0, 90, 180, 270, 360])
+        ax.set_yticks([0, 90, 180, 270, 360])
+        ax.tick_params(labelsize="x-small")
+        if k % columns == 0:
+            ax.set_ylabel("u [deg]", fontsize="small")
+        if k >= n - columns:
+            ax.set_xlabel("RAAN [deg]", fontsize="small")
+    return out
+
+
 def _shell_median(x: FloatArray, sel: IntArray) -> FloatArray:
     """Median over the satellites ``sel`` of the finite values at each epoch (NaN if none)."""
     y = np.where(np.isfinite(x[:, sel]), x[:, sel], np.nan)
@@ -144,6 +175,13 @@ def render_constellation_figures(res: Any, out_dir: str | Path, *, dpi: int = 12
     p = out / "shells_raan_u.png"
     fig.savefig(p, dpi=dpi, bbox_inches="tight")
     paths.append(p)
+    n_panels = len(res.shells) + int(np.any(res.shell < 0))
+    fig = Figure(figsize=(12, 2.9 * -(-n_panels // 4)), layout="constrained")
+    plot_shells_faceted(fig, res.raan_deg, res.u_deg, res.shell, res.shells)
+    fig.suptitle("Satellites at the epoch, one panel per shell found")
+    p = out / "shells_raan_u_by_shell.png"
+    fig.savefig(p, dpi=dpi, bbox_inches="tight")
+    paths.append(p)
     for case in ("anchored", "anchorless"):
         fig = Figure(figsize=(11, 5.5))
         ax = fig.add_subplot()
@@ -171,5 +209,5 @@ def render_constellation_figures(res: Any, out_dir: str | Path, *, dpi: int = 12
     return paths
 
 
-__all__ = ["plot_bound_map", "plot_bounds_per_shell", "plot_shells_raan_u",
-           "render_constellation_figures"]
+__all__ = ["plot_bound_map", "plot_bounds_per_shell", "plot_shells_faceted",
+           "plot_shells_raan_u", "render_constellation_figures"]

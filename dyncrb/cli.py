@@ -86,11 +86,11 @@ def _load_scenario_only(args: argparse.Namespace) -> object:
 
 
 def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
-    from dyncrb.montecarlo.problem import ESTIMATORS, NEIGHBOURS
+    from dyncrb.montecarlo.estimators import REGISTRY
+    from dyncrb.montecarlo.problem import NEIGHBOURS
 
-    p.add_argument("--estimator", choices=ESTIMATORS, required=True,
-                   help="ekf-local: one EKF per satellite; ekf-joint: centralised EKF; "
-                   "fg-batch / fg-incremental: gtsam factor-graph smoothers")
+    p.add_argument("--estimator", choices=tuple(REGISTRY), required=True,
+                   help="; ".join(f"{name}: {e.help}" for name, e in REGISTRY.items()))
     p.add_argument("--trials", type=int, required=True, metavar="N", help="number of trials")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     _add_scenario(p, catalogue=False)

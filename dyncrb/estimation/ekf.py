@@ -55,6 +55,7 @@ from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError, check_int, check_range
 from dyncrb.bounds.pcrb import white_acceleration_q
 from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
+from dyncrb.montecarlo.estimators import FilterRecord, Recorder, check_run_inputs
 from dyncrb.propagation.j2 import propagate_numerical
 
 NEIGHBOUR_MODES = ("naive", "reff", "truth")
@@ -69,91 +70,6 @@ def propagate_step(x: FloatArray, dt_s: float, *, rtol: float = 1e-11
                              with_stm=True)
     assert tr.stm is not None
     return np.concatenate([tr.r_m[-1], tr.v_m_s[-1]], axis=-1), tr.stm[-1]
-
-
-@dataclass(frozen=True, slots=True)
-class FilterRecord:
-    """What a filter run leaves behind for the Monte Carlo statistics.
-
-    Attributes
-    ----------
-    t_s : ndarray, shape (n_t,)
-    x : ndarray, shape (n_t, n_sats, 6)
-        Posterior estimates after each epoch's update.
-    pos_err2 : ndarray, shape (n_t, n_sats)
-        Squared position error ``|r_hat - r|^2`` [m^2] (NaN without truth).
-    trace_pos : ndarray, shape (n_t, n_sats)
-        The filter's own ``tr P_pos`` [m^2].
-    nees, nees_pos : ndarray, shape (n_t,)
-        Normalised estimation error squared of the whole state (``dof`` degrees of freedom)
-        and of the positions only (``dof_pos``).  For the decentralised filter this is the sum
-        of the satellites' own 6- (3-) dof NEES.
-    dof, dof_pos : int
-    """
-
-    t_s: FloatArray
-    x: FloatArray
-    pos_err2: FloatArray
-    trace_pos: FloatArray
-    nees: FloatArray
-    nees_pos: FloatArray
-    dof: int
-    dof_pos: int
-
-
-def _nees_blocks(e: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Per-block NEES ``e^T P^-1 e`` for the full (…, 6) and the position (…, 3) parts."""
-    full = np.einsum("...i,...i->...", e, np.linalg.solve(P, e[..., None])[..., 0])
-    pos = np.einsum("...i,...i->...", e[..., :3],
-                    np.linalg.solve(P[..., :3, :3], e[..., :3, None])[..., 0])
-    return full, pos
-
-
-class _Recorder:
-    def __init__(self, t_s: FloatArray, n: int, truth: FloatArray | None) -> None:
-        n_t = t_s.size
-        self.t_s, self.truth = t_s, truth
-        self.x = np.empty((n_t, n, 6))
-        self.pos_err2 = np.full((n_t, n), np.nan)
-        self.trace_pos = np.empty((n_t, n))
-        self.nees = np.full(n_t, np.nan)
-        self.nees_pos = np.full(n_t, np.nan)
-
-    def record(self, k: int, x: FloatArray, P_blocks: FloatArray,
-               joint_nees: Callable[[FloatArray], tuple[float, float]] | None = None) -> None:
-        self.x[k] = x
-        self.trace_pos[k] = np.trace(P_blocks[:, :3, :3], axis1=-2, axis2=-1)
-        if self.truth is None:
-            return
-        e = x - self.truth[k]
-        self.pos_err2[k] = np.sum(e[:, :3] ** 2, axis=-1)
-        if joint_nees is None:
-            full, pos = _nees_blocks(e, P_blocks)
-            self.nees[k], self.nees_pos[k] = float(full.sum()), float(pos.sum())
-        else:
-            self.nees[k], self.nees_pos[k] = joint_nees(e)
-
-    def result(self, n: int) -> FilterRecord:
-        return FilterRecord(t_s=self.t_s, x=self.x, pos_err2=self.pos_err2,
-                            trace_pos=self.trace_pos, nees=self.nees, nees_pos=self.nees_pos,
-                            dof=6 * n, dof_pos=3 * n)
-
-
-def _check_run_inputs(model: RangeModel, x0: FloatArray, P0: FloatArray,
-                      meas: Measurements, truth: FloatArray | None
-                      ) -> tuple[FloatArray, FloatArray]:
-    n = model.n_sats
-    x0 = np.asarray(x0, dtype=float)
-    if x0.shape != (n, 6):
-        raise ParameterError(f"x0 has shape {x0.shape}; expected (n_sats, 6) = ({n}, 6)")
-    P0 = np.broadcast_to(np.asarray(P0, dtype=float), (n, 6, 6)).copy()
-    if meas.isl_m.shape != model.link_active.shape:
-        raise ParameterError(f"measurements have shape {meas.isl_m.shape}; the range model has "
-                             f"{model.link_active.shape}")
-    if truth is not None and np.shape(truth) != (model.n_times, n, 6):
-        raise ParameterError(f"truth has shape {np.shape(truth)}; expected (n_times, n_sats, "
-                             f"6) = ({model.n_times}, {n}, 6)")
-    return x0, P0
 
 
 class LocalEKF:
@@ -220,7 +136,8 @@ class LocalEKF:
 
     def run(self, x0: FloatArray, P0: FloatArray, meas: Measurements, *,
             truth: FloatArray | None = None,
-            progress: Callable[[int, int], None] | None = None) -> FilterRecord:
+            progress: Callable[[int, int], None] | None = None,
+            keep_covariance: bool = False) -> FilterRecord:
         """Filter all epochs.
 
         Parameters
@@ -232,13 +149,17 @@ class LocalEKF:
         meas : Measurements
         truth : ndarray, shape (n_t, n_sats, 6), optional
             True states: needed for ``neighbours="truth"`` and for the error statistics.
+        progress : callable, optional
+            Called as ``progress(done, total)`` after each epoch.
+        keep_covariance : bool
+            Keep the (block-diagonal) covariances in :attr:`FilterRecord.cov`.
         """
         s = self.model
-        x, P = _check_run_inputs(s, x0, P0, meas, truth)
+        x, P = check_run_inputs(s, x0, P0, meas, truth)
         if self.neighbours == "truth" and truth is None:
             raise ParameterError("neighbours = 'truth' needs the true states (truth=...)")
         t = s.t_s
-        rec = _Recorder(t, s.n_sats, truth)
+        rec = Recorder(t, s.n_sats, truth, keep_covariance=keep_covariance)
         for k in range(s.n_times):  # sequential in time; vectorised over satellites
             if k:
                 dt = float(t[k] - t[k - 1])
@@ -381,16 +302,18 @@ class JointEKF(ExtendedKalmanFilter):
 
     def run(self, x0: FloatArray, P0: FloatArray, meas: Measurements, *,
             truth: FloatArray | None = None,
-            progress: Callable[[int, int], None] | None = None) -> FilterRecord:
-        """Filter all epochs from ``x0`` (n, 6) with block-diagonal ``P0`` ((n,)6, 6)."""
+            progress: Callable[[int, int], None] | None = None,
+            keep_covariance: bool = False) -> FilterRecord:
+        """Filter all epochs from ``x0`` (n, 6) with block-diagonal ``P0`` ((n,)6, 6);
+        ``keep_covariance`` keeps the joint covariance in :attr:`FilterRecord.cov`."""
         s = self.model
         n = self.n_sats
-        x0, P0 = _check_run_inputs(s, x0, P0, meas, truth)
+        x0, P0 = check_run_inputs(s, x0, P0, meas, truth)
         self.x = x0.ravel().copy()
         P = np.zeros((n, 6, n, 6))
         P[np.arange(n), :, np.arange(n), :] = P0
         self.P = P.reshape(6 * n, 6 * n)
-        rec = _Recorder(s.t_s, n, truth)
+        rec = Recorder(s.t_s, n, truth, keep_covariance=keep_covariance)
         idx = np.arange(n)
         pos = (6 * idx[:, None] + np.arange(3)).ravel()
         for k in range(s.n_times):
@@ -398,7 +321,7 @@ class JointEKF(ExtendedKalmanFilter):
                 self.predict_step(float(s.t_s[k] - s.t_s[k - 1]))
             self.update_epoch(k, meas)
             Pb = self.P.reshape(n, 6, n, 6)[idx, :, idx, :]
-            rec.record(k, self.x.reshape(n, 6), Pb, self._joint_nees(pos))
+            rec.record(k, self.x.reshape(n, 6), Pb, self._joint_nees(pos), P_joint=self.P)
             if progress is not None:
                 progress(k + 1, s.n_times)
         return rec.result(n)

@@ -43,8 +43,8 @@ from scipy.linalg import cho_factor, cho_solve
 from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError
 from dyncrb.bounds.pcrb import white_acceleration_q
-from dyncrb.estimation.ekf import FilterRecord
 from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
+from dyncrb.montecarlo.estimators import FilterRecord, block_diagonal, nees_blocks
 from dyncrb.propagation.j2 import propagate_numerical
 
 SMOOTHERS = ("fg-batch", "fg-incremental")
@@ -195,10 +195,11 @@ def _gauss_newton(lin: Any, x: FloatArray, *, max_iter: int, tol_m: float
 def batch_smoother_q0(model: RangeModel, x0: FloatArray, P0: FloatArray,
                       meas: Measurements, *, truth: FloatArray | None = None,
                       rtol: float = 1e-11, max_iter: int = 10, tol_m: float = 1e-4,
-                      covariance: bool = True) -> FilterRecord:
+                      covariance: bool = True, keep_covariance: bool = False) -> FilterRecord:
     """Batch smoother with deterministic dynamics (see the module docstring).
 
-    ``covariance=False`` skips the covariances (a dense 6n x 6n inverse) and the NEES.
+    ``covariance=False`` skips the covariances (a dense 6n x 6n inverse) and the NEES;
+    ``keep_covariance`` keeps every epoch's joint covariance ``Phi_k P_0 Phi_k^T`` in the record.
     """
     n = model.n_sats
     pb = _Q0Problem(model, meas, x0, P0, rtol)
@@ -229,9 +230,13 @@ def batch_smoother_q0(model: RangeModel, x0: FloatArray, P0: FloatArray,
             ep = E[k, :, :3].ravel()
             nees_pos[k] = float(ep @ cho_solve(cho_factor(Pp, check_finite=False), ep,
                                                check_finite=False))
+    cov = None
+    if keep_covariance:
+        Phi_d = block_diagonal(Phi)  # (n_t, 6n, 6n)
+        cov = Phi_d @ P_init @ np.swapaxes(Phi_d, -1, -2)
     return FilterRecord(t_s=model.t_s, x=X, pos_err2=pos_err2,
                         trace_pos=np.trace(blocks[..., :3, :3], axis1=-2, axis2=-1),
-                        nees=nees, nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
+                        nees=nees, nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n, cov=cov)
 
 
 class _SpaceTimeProblem(_BatchProblem):
@@ -300,11 +305,13 @@ def batch_smoother_spacetime(model: RangeModel, x0: FloatArray, P0: FloatArray,
                              meas: Measurements, *, q_m2_s3: float,
                              truth: FloatArray | None = None, rtol: float = 1e-11,
                              max_iter: int = 10, tol_m: float = 1e-4,
-                             covariance: bool = True) -> FilterRecord:
+                             covariance: bool = True, keep_covariance: bool = False
+                             ) -> FilterRecord:
     """Batch smoother with process noise over every epoch's states (module docstring).
 
     ``covariance=False`` skips the smoothed covariances (dense, ``O((6n)^3)`` per epoch) and
-    the NEES.
+    the NEES; ``keep_covariance`` keeps every epoch's smoothed covariance (the inverse of the
+    smoothed information) in the record.
     """
     from dyncrb.bounds.smoothing import smoothed_information_pass
 
@@ -327,9 +334,12 @@ def batch_smoother_spacetime(model: RangeModel, x0: FloatArray, P0: FloatArray,
     Phi = pb.last[1] if pb.last[0] is X else pb.step(X)[1]
     G = np.linalg.cholesky(white_acceleration_q(pb.dt, q_m2_s3))
     idx = np.arange(n)
+    cov = np.empty((n_t, 6 * n, 6 * n)) if keep_covariance else None
 
     def on_epoch(k: int, Js: FloatArray, P_pos: FloatArray) -> None:
         trace_pos[k] = np.trace(P_pos.reshape(n, 3, n, 3)[idx, :, idx, :], axis1=-2, axis2=-1)
+        if cov is not None:
+            cov[k] = np.linalg.inv(Js)
         if E is None:
             return
         ef = E[k].ravel()
@@ -341,7 +351,7 @@ def batch_smoother_spacetime(model: RangeModel, x0: FloatArray, P0: FloatArray,
     smoothed_information_pass(model, X[..., :3], Phi, on_epoch, G_sat=G,
                               J0_diag=np.broadcast_to(np.linalg.inv(P0), (n, 6, 6)))
     return FilterRecord(t_s=model.t_s, x=X, pos_err2=pos_err2, trace_pos=trace_pos, nees=nees,
-                        nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
+                        nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n, cov=cov)
 
 
 def _range_error(z: float, station: np.ndarray | None = None) -> Any:
@@ -365,8 +375,8 @@ def _range_error(z: float, station: np.ndarray | None = None) -> Any:
 def incremental_smoother(model: RangeModel, x0: FloatArray, P0: FloatArray,
                          meas: Measurements, *, q_m2_s3: float,
                          truth: FloatArray | None = None, lag_epochs: int = 6,
-                         rtol: float = 1e-11, relinearize_threshold: float = 0.01
-                         ) -> FilterRecord:
+                         rtol: float = 1e-11, relinearize_threshold: float = 0.01,
+                         keep_covariance: bool = False) -> FilterRecord:
     """Incremental fixed-lag smoother (gtsam ``IncrementalFixedLagSmoother``, iSAM2).
 
     Each epoch adds, for every satellite, its state key ``k n + i`` initialised by propagating
@@ -377,8 +387,9 @@ def incremental_smoother(model: RangeModel, x0: FloatArray, P0: FloatArray,
     estimate reported at epoch k is the newest state, a filtering estimate, with each
     satellite's marginal covariance from iSAM2 (its NEES is the sum of the satellites' 6-dof
     NEES).  Needs ``q > 0``: with deterministic dynamics the dynamics factors have no noise.
+    ``keep_covariance`` keeps the block-diagonal of those marginals in the record.
     """
-    from dyncrb.estimation.ekf import _nees_blocks, propagate_step
+    from dyncrb.estimation.ekf import propagate_step
 
     if q_m2_s3 <= 0.0:
         raise ParameterError("fg-incremental needs process noise (q > 0); use fg-batch for "
@@ -433,29 +444,34 @@ def incremental_smoother(model: RangeModel, x0: FloatArray, P0: FloatArray,
         Pb[k] = np.array([smoother.marginalCovariance(k * n + i) for i in range(n)])
     pos_err2, nees, nees_pos, E = _error_arrays(X, truth)
     if E is not None:
-        full, pos = _nees_blocks(E, Pb)
+        full, pos = nees_blocks(E, Pb)
         nees, nees_pos = full.sum(axis=1), pos.sum(axis=1)
     return FilterRecord(t_s=s.t_s, x=X, pos_err2=pos_err2,
                         trace_pos=np.trace(Pb[..., :3, :3], axis1=-2, axis2=-1), nees=nees,
-                        nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n)
+                        nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n,
+                        cov=block_diagonal(Pb) if keep_covariance else None)
 
 
 def run_smoother(kind: str, model: RangeModel, x0: FloatArray, P0: FloatArray,
                  meas: Measurements, *, q_m2_s3: float, truth: FloatArray | None = None,
-                 window_epochs: int = 0, rtol: float = 1e-11) -> FilterRecord:
-    """Run the smoother ``kind`` ("fg-batch" or "fg-incremental") over the model's span."""
+                 window_epochs: int = 0, rtol: float = 1e-11,
+                 keep_covariance: bool = False) -> FilterRecord:
+    """Run the smoother ``kind`` ("fg-batch" or "fg-incremental") over the model's span
+    (``keep_covariance``: keep the covariance of the NEES in the record)."""
     if kind not in SMOOTHERS:
         raise ParameterError(f"smoother = {kind!r} is not one of {', '.join(SMOOTHERS)}")
     if kind == "fg-incremental":
         return incremental_smoother(model, x0, P0, meas, q_m2_s3=q_m2_s3, truth=truth,
-                                    lag_epochs=window_epochs or 6, rtol=rtol)
+                                    lag_epochs=window_epochs or 6, rtol=rtol,
+                                    keep_covariance=keep_covariance)
     if window_epochs:
         raise ParameterError("fg-batch smooths the whole span; shorten it with --duration-s "
                              "instead of --window-epochs")
     if q_m2_s3 == 0.0:
-        return batch_smoother_q0(model, x0, P0, meas, truth=truth, rtol=rtol)
+        return batch_smoother_q0(model, x0, P0, meas, truth=truth, rtol=rtol,
+                                 keep_covariance=keep_covariance)
     return batch_smoother_spacetime(model, x0, P0, meas, q_m2_s3=q_m2_s3, truth=truth,
-                                    rtol=rtol)
+                                    rtol=rtol, keep_covariance=keep_covariance)
 
 
 __all__ = ["SMOOTHERS", "batch_smoother_q0", "batch_smoother_spacetime", "incremental_smoother",

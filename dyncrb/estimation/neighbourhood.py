@@ -69,15 +69,9 @@ import numpy as np
 from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError, check_int, check_range
 from dyncrb.bounds.pcrb import white_acceleration_q
-from dyncrb.estimation.ekf import (
-    FilterRecord,
-    _check_run_inputs,
-    _Recorder,
-    joseph_update,
-    padded_rows,
-    propagate_step,
-)
+from dyncrb.estimation.ekf import joseph_update, padded_rows, propagate_step
 from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
+from dyncrb.montecarlo.estimators import FilterRecord, Recorder, check_run_inputs
 
 
 def range_second_order(u: FloatArray, h: FloatArray, P_d: FloatArray
@@ -319,13 +313,15 @@ class NeighbourhoodEKF:
 
     def run(self, x0: FloatArray, P0: FloatArray, meas: Measurements, *,
             truth: FloatArray | None = None,
-            progress: Callable[[int, int], None] | None = None) -> FilterRecord:
+            progress: Callable[[int, int], None] | None = None,
+            keep_covariance: bool = False) -> FilterRecord:
         """Filter all epochs from ``x0`` (n, 6), ``P0`` ((n,) 6, 6); returns the own
-        estimates, their covariances and (with ``truth``) the per-satellite NEES."""
+        estimates, their covariances and (with ``truth``) the per-satellite NEES;
+        ``keep_covariance`` keeps the block-diagonal covariances in the record."""
         s = self.model
         n, S = self.table.shape
-        x, P = _check_run_inputs(s, x0, P0, meas, truth)
-        rec = _Recorder(s.t_s, n, truth)
+        x, P = check_run_inputs(s, x0, P0, meas, truth)
+        rec = Recorder(s.t_s, n, truth, keep_covariance=keep_covariance)
         t = s.t_s
         nb = np.maximum(self.table, 0)
         x_ref = x.copy()  # the neighbours' estimates frozen at the window start, propagated

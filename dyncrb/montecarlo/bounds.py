@@ -24,18 +24,16 @@ from dyncrb.bounds.fim import per_satellite_fim
 from dyncrb.bounds.joint import joint_pcrb_dense, joint_pcrb_sparse, step_transition_matrices
 from dyncrb.bounds.pcrb import white_acceleration_factor
 from dyncrb.bounds.smoothing import joint_smoothing_bound
+from dyncrb.montecarlo.estimators import get_estimator
 from dyncrb.montecarlo.problem import Problem
 
 DENSE_LIMIT = 400  # satellites: the dense joint path is O((6n)^3) per epoch
 
 
 def matching_bound(estimator: str, neighbours: str) -> str:
-    """Name of the bound an estimator is held against (see the module docstring)."""
-    if estimator == "ekf-local":
-        return "per_satellite" if neighbours == "truth" else "joint"
-    if estimator == "fg-batch":
-        return "joint_smoothed"
-    return "joint"
+    """Name of the bound an estimator is held against (see the module docstring); the
+    registry's :meth:`~dyncrb.montecarlo.estimators.EstimatorEntry.matching_bound`."""
+    return get_estimator(estimator).matching_bound(neighbours)
 
 
 def compute_bounds(pb: Problem, names: tuple[str, ...], *, progress: Any = None

@@ -30,11 +30,12 @@ import numpy as np
 
 from dyncrb._progress import note
 from dyncrb._validation import ParameterError, check_int
-from dyncrb.montecarlo.bounds import compute_bounds, matching_bound
+from dyncrb.montecarlo.bounds import compute_bounds
+from dyncrb.montecarlo.estimators import TRIAL_ARRAYS, get_estimator
 from dyncrb.montecarlo.metrics import summarise
 from dyncrb.montecarlo.problem import MonteCarloConfig, cached_problem, run_trial
 
-_ARRAYS = ("pos_err2", "trace_pos", "nees", "nees_pos")
+_ARRAYS = TRIAL_ARRAYS
 
 
 def trial_path(out_dir: Path, trial: int) -> Path:
@@ -96,12 +97,9 @@ def _bounds(out_dir: Path, config: MonteCarloConfig, fp: str, names: tuple[str, 
 
 
 def bound_names(config: MonteCarloConfig) -> tuple[str, ...]:
-    """Bounds reported for ``config``'s estimator (its matching bound first)."""
-    m = matching_bound(config.estimator, config.neighbours)
-    others = {"ekf-local": ("per_satellite", "joint"), "ekf-joint": ("joint", "per_satellite"),
-              "fg-incremental": ("joint", "per_satellite"),
-              "fg-batch": ("joint_smoothed", "joint")}[config.estimator]
-    return (m, *(o for o in others if o != m))
+    """Bounds reported for ``config``'s estimator (its matching bound first, then the
+    registry entry's ``reported_bounds``)."""
+    return get_estimator(config.estimator).bound_names(config.neighbours)
 
 
 def _iter_results(config: MonteCarloConfig, todo: list[int], workers: int,
@@ -229,7 +227,8 @@ def run_montecarlo(
                         names[0], t_converged_s=config.t_converged_s,
                         t_nees_s=config.nees_from_s, trace_pos=stack["trace_pos"])
     summary["estimator"] = config.estimator
-    summary["neighbours"] = config.neighbours if config.estimator == "ekf-local" else None
+    reads = get_estimator(config.estimator).options
+    summary["neighbours"] = config.neighbours if "neighbours" in reads else None
     summary["q_m2_s3"] = config.q_m2_s3
     summary["anchored"] = config.anchored
     summary["n_sats"] = int(stack["pos_err2"].shape[2])

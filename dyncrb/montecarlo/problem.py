@@ -22,12 +22,14 @@ from dyncrb._typing import FloatArray
 from dyncrb._validation import ParameterError, check_int, check_range
 from dyncrb.measurement.model import Measurements, RangeModel
 from dyncrb.measurement.simulate import simulate_truth, trial_generators
+from dyncrb.montecarlo.estimators import FilterRecord, estimator_names, get_estimator
 from dyncrb.propagation.initial import initial_states
 from dyncrb.propagation.j2 import propagate_numerical
 from dyncrb.propagation.trajectory import Trajectory
 from dyncrb.scenario import Scenario
 
-ESTIMATORS = ("ekf-local", "ekf-joint", "fg-batch", "fg-incremental")
+# the registered estimators (dyncrb.montecarlo.estimators.REGISTRY) at import time
+ESTIMATORS = estimator_names()
 NEIGHBOURS = ("naive", "reff", "consistent", "truth")
 # entropy tag of the outage pattern's stream, distinct from every trial's SeedSequence(seed, (k,))
 _OUTAGE_TAG = 0x6F757467
@@ -40,7 +42,9 @@ class MonteCarloConfig:
     Attributes
     ----------
     scenario : Scenario
-    estimator : {"ekf-local", "ekf-joint", "fg-batch", "fg-incremental"}
+    estimator : str
+        A registered name (:data:`~dyncrb.montecarlo.estimators.REGISTRY`; built in:
+        ``ekf-local``, ``ekf-joint``, ``fg-batch``, ``fg-incremental``).
     trials : int
         Number of trials (1 ... 100000).
     seed : int
@@ -83,9 +87,7 @@ class MonteCarloConfig:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.estimator not in ESTIMATORS:
-            raise ParameterError(f"estimator = {self.estimator!r} is not one of "
-                                 f"{', '.join(ESTIMATORS)}")
+        get_estimator(self.estimator)  # ParameterError naming the registered ones
         if self.neighbours not in NEIGHBOURS:
             raise ParameterError(f"neighbours = {self.neighbours!r} is not one of "
                                  f"{', '.join(NEIGHBOURS)}")
@@ -210,17 +212,8 @@ def run_trial(config: MonteCarloConfig, trial: int, problem: Problem | None = No
     with threadpool_limits(limits=1, user_api="blas"):
         # one BLAS thread per trial: trials run in parallel, and small products are faster so
         # (and the numbers do not depend on the machine's thread count)
-        record = _run_trial(pb, trial)
-    return {
-        "trial": trial,
-        "pos_err2": record.pos_err2.astype(np.float32),
-        "trace_pos": record.trace_pos.astype(np.float32),
-        "nees": record.nees,
-        "nees_pos": record.nees_pos,
-        "dof": record.dof,
-        "dof_pos": record.dof_pos,
-        "wall_s": time.perf_counter() - t0,
-    }
+        record = run_estimator(pb, trial)
+    return {"trial": trial, **record.trial_arrays(), "wall_s": time.perf_counter() - t0}
 
 
 def trial_truth_and_measurements(pb: Problem, trial: int
@@ -241,30 +234,13 @@ def trial_truth_and_measurements(pb: Problem, trial: int
     return truth, meas, x0
 
 
-def _run_trial(pb: Problem, trial: int) -> Any:
-    cfg = pb.config
+def run_estimator(pb: Problem, trial: int, *, keep_covariance: bool = False) -> FilterRecord:
+    """The full record of trial ``trial``: its truth, ranges and initial estimate
+    (:func:`trial_truth_and_measurements`) through the registered runner of
+    ``pb.config.estimator`` (``keep_covariance``: keep the NEES covariance, for tests)."""
     truth, meas, x0 = trial_truth_and_measurements(pb, trial)
-    rtol = cfg.scenario.propagation.rtol
-    if cfg.estimator == "ekf-local" and cfg.neighbours == "consistent":
-        from dyncrb.estimation.neighbourhood import DEFAULT_WINDOW_EPOCHS, NeighbourhoodEKF
-
-        return NeighbourhoodEKF(pb.model, window_epochs=cfg.window_epochs
-                                or DEFAULT_WINDOW_EPOCHS, q_m2_s3=cfg.q_m2_s3,
-                                rtol=rtol).run(x0, pb.P0, meas, truth=truth)
-    if cfg.estimator == "ekf-local":
-        from dyncrb.estimation.ekf import LocalEKF
-
-        return LocalEKF(pb.model, neighbours=cfg.neighbours, q_m2_s3=cfg.q_m2_s3,
-                        rtol=rtol).run(x0, pb.P0, meas, truth=truth)
-    if cfg.estimator == "ekf-joint":
-        from dyncrb.estimation.ekf import JointEKF
-
-        return JointEKF(pb.model, q_m2_s3=cfg.q_m2_s3, rtol=rtol).run(
-            x0, pb.P0, meas, truth=truth)
-    from dyncrb.estimation.factor_graph import run_smoother
-
-    return run_smoother(cfg.estimator, pb.model, x0, pb.P0, meas, q_m2_s3=cfg.q_m2_s3,
-                        truth=truth, window_epochs=cfg.window_epochs, rtol=rtol)
+    entry = get_estimator(pb.config.estimator)
+    return entry.run(pb, meas, x0, pb.P0, truth, keep_covariance=keep_covariance)
 
 
 __all__ = [
@@ -275,6 +251,7 @@ __all__ = [
     "build_problem",
     "cached_problem",
     "prior_covariance",
+    "run_estimator",
     "run_trial",
     "trial_truth_and_measurements",
 ]

@@ -1,0 +1,362 @@
+"""The estimator interface of the Monte Carlo harness: protocol, record, recorder and registry.
+
+Adding an estimator to ``dyncrb montecarlo`` means writing one runner (:class:`EstimatorRun`)
+that returns a :class:`FilterRecord` and calling :func:`register` with an
+:class:`EstimatorEntry`.  The registry is what the configuration's validation
+(:class:`~dyncrb.montecarlo.problem.MonteCarloConfig`), the trial dispatch
+(:func:`~dyncrb.montecarlo.problem.run_trial`), the matching bound
+(:func:`~dyncrb.montecarlo.bounds.matching_bound`), the harness summary and the CLI's
+``--estimator`` choices and help read; ``tests/test_estimator_contract.py`` runs its contract on
+every registered name.
+
+Why here and not in :mod:`dyncrb.estimation`: importing any module of that package runs its
+``__init__``, which loads filterpy, and the registry is read by ``import dyncrb.montecarlo``,
+which must stay light (``tests/test_architecture.py``).  This module imports numpy only; the
+runners import their estimators when they run.  The estimators import the record type and the
+recorder from here.
+
+Record
+------
+:class:`FilterRecord` holds, per epoch ``t_s`` [s], the estimates ``x`` [m, m/s], the squared
+position errors ``pos_err2`` [m^2], the estimator's own ``tr P_pos`` [m^2] and the NEES of the
+whole state and of the positions.  The NEES is ``e^T P^-1 e`` with ``e = x_hat - x`` of all
+satellites stacked satellite-major (``[r_0, v_0, r_1, ...]``) and ``P`` the estimator's
+covariance of that stack: the joint covariance for the centralised estimators, the
+block-diagonal of the satellites' own covariances for the decentralised ones (whose NEES is the
+sum of the satellites' 6-dof NEES).  Runs asked for ``keep_covariance=True`` keep that ``P``
+in ``cov`` (shape (n_t, 6 n, 6 n), for tests: it is dense).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from dyncrb._typing import FloatArray
+from dyncrb._validation import ParameterError
+
+if TYPE_CHECKING:
+    from dyncrb.measurement.model import Measurements, RangeModel
+    from dyncrb.montecarlo.problem import Problem
+
+# the per-epoch arrays of a record that the harness stores per trial
+TRIAL_ARRAYS = ("pos_err2", "trace_pos", "nees", "nees_pos")
+
+
+@dataclass(frozen=True, slots=True)
+class FilterRecord:
+    """What an estimator run leaves behind for the Monte Carlo statistics.
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (n_t,)
+        Epochs [s].
+    x : ndarray, shape (n_t, n_sats, 6)
+        Estimates after each epoch's update [m, m/s].
+    pos_err2 : ndarray, shape (n_t, n_sats)
+        Squared position error ``|r_hat - r|^2`` [m^2] (NaN without truth).
+    trace_pos : ndarray, shape (n_t, n_sats)
+        The estimator's own ``tr P_pos`` [m^2].
+    nees, nees_pos : ndarray, shape (n_t,)
+        Normalised estimation error squared of the whole state (``dof`` degrees of freedom)
+        and of the positions only (``dof_pos``), see the module docstring (NaN without truth).
+    dof, dof_pos : int
+        ``6 n_sats`` and ``3 n_sats``.
+    cov : ndarray, shape (n_t, 6 n_sats, 6 n_sats), optional
+        The covariance the NEES uses [m^2, m^2/s, m^2/s^2], satellite-major; only for runs
+        with ``keep_covariance=True``.
+    """
+
+    t_s: FloatArray
+    x: FloatArray
+    pos_err2: FloatArray
+    trace_pos: FloatArray
+    nees: FloatArray
+    nees_pos: FloatArray
+    dof: int
+    dof_pos: int
+    cov: FloatArray | None = None
+
+    def trial_arrays(self) -> dict[str, Any]:
+        """The arrays the harness stores per trial (errors and traces as float32)."""
+        return {"pos_err2": self.pos_err2.astype(np.float32),
+                "trace_pos": self.trace_pos.astype(np.float32),
+                "nees": self.nees, "nees_pos": self.nees_pos,
+                "dof": self.dof, "dof_pos": self.dof_pos}
+
+
+def nees_blocks(e: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Per-block NEES ``e^T P^-1 e`` of the full (..., 6) and the position (..., 3) parts.
+
+    Parameters
+    ----------
+    e : ndarray, shape (..., 6)
+        Errors [m, m/s].
+    P : ndarray, shape (..., 6, 6)
+        Their covariances [m^2, m^2/s, m^2/s^2].
+
+    Returns
+    -------
+    full, pos : ndarray, shape (...)
+        Dimensionless.
+    """
+    full = np.einsum("...i,...i->...", e, np.linalg.solve(P, e[..., None])[..., 0])
+    pos = np.einsum("...i,...i->...", e[..., :3],
+                    np.linalg.solve(P[..., :3, :3], e[..., :3, None])[..., 0])
+    return full, pos
+
+
+def block_diagonal(blocks: FloatArray) -> FloatArray:
+    """Stack (..., n, 6, 6) of per-satellite blocks as (..., 6 n, 6 n) block-diagonal."""
+    *lead, n, d, _ = blocks.shape
+    out = np.zeros((*lead, n, d, n, d))
+    idx = np.arange(n)
+    out[..., idx, :, idx, :] = np.moveaxis(blocks, -3, 0)
+    return out.reshape(*lead, n * d, n * d)
+
+
+class Recorder:
+    """Fills a :class:`FilterRecord` epoch by epoch.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (n_t,)
+        Epochs [s].
+    n : int
+        Number of satellites.
+    truth : ndarray, shape (n_t, n, 6), optional
+        True states [m, m/s] (without them errors and NEES stay NaN).
+    keep_covariance : bool
+        Keep the covariance the NEES uses (:attr:`FilterRecord.cov`).
+    """
+
+    def __init__(self, t_s: FloatArray, n: int, truth: FloatArray | None, *,
+                 keep_covariance: bool = False) -> None:
+        n_t = t_s.size
+        self.t_s, self.truth = t_s, truth
+        self.x = np.empty((n_t, n, 6))
+        self.pos_err2 = np.full((n_t, n), np.nan)
+        self.trace_pos = np.empty((n_t, n))
+        self.nees = np.full(n_t, np.nan)
+        self.nees_pos = np.full(n_t, np.nan)
+        self.cov = np.empty((n_t, 6 * n, 6 * n)) if keep_covariance else None
+
+    def record(self, k: int, x: FloatArray, P_blocks: FloatArray,
+               joint_nees: Callable[[FloatArray], tuple[float, float]] | None = None,
+               P_joint: FloatArray | None = None) -> None:
+        """Record epoch ``k``: estimates ``x`` (n, 6), the satellites' covariances ``P_blocks``
+        (n, 6, 6), and for joint estimators the NEES of the stacked error (``joint_nees``) and
+        the joint covariance ``P_joint`` (6 n, 6 n; needed only to keep it)."""
+        self.x[k] = x
+        self.trace_pos[k] = np.trace(P_blocks[:, :3, :3], axis1=-2, axis2=-1)
+        if self.cov is not None:
+            self.cov[k] = block_diagonal(P_blocks) if P_joint is None else P_joint
+        if self.truth is None:
+            return
+        e = x - self.truth[k]
+        self.pos_err2[k] = np.sum(e[:, :3] ** 2, axis=-1)
+        if joint_nees is None:
+            full, pos = nees_blocks(e, P_blocks)
+            self.nees[k], self.nees_pos[k] = float(full.sum()), float(pos.sum())
+        else:
+            self.nees[k], self.nees_pos[k] = joint_nees(e)
+
+    def result(self, n: int) -> FilterRecord:
+        """The filled record of ``n`` satellites."""
+        return FilterRecord(t_s=self.t_s, x=self.x, pos_err2=self.pos_err2,
+                            trace_pos=self.trace_pos, nees=self.nees, nees_pos=self.nees_pos,
+                            dof=6 * n, dof_pos=3 * n, cov=self.cov)
+
+
+def check_run_inputs(model: RangeModel, x0: FloatArray, P0: FloatArray,
+                     meas: Measurements, truth: FloatArray | None
+                     ) -> tuple[FloatArray, FloatArray]:
+    """Checked initial estimates (n, 6) [m, m/s] and prior covariances broadcast to (n, 6, 6)."""
+    n = model.n_sats
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != (n, 6):
+        raise ParameterError(f"x0 has shape {x0.shape}; expected (n_sats, 6) = ({n}, 6)")
+    P0 = np.broadcast_to(np.asarray(P0, dtype=float), (n, 6, 6)).copy()
+    if meas.isl_m.shape != model.link_active.shape:
+        raise ParameterError(f"measurements have shape {meas.isl_m.shape}; the range model has "
+                             f"{model.link_active.shape}")
+    if truth is not None and np.shape(truth) != (model.n_times, n, 6):
+        raise ParameterError(f"truth has shape {np.shape(truth)}; expected (n_times, n_sats, "
+                             f"6) = ({model.n_times}, {n}, 6)")
+    return x0, P0
+
+
+class EstimatorRun(Protocol):
+    """One estimator run over a trial.
+
+    Parameters
+    ----------
+    pb : Problem
+        The Monte Carlo problem (its ``config`` gives the options, its ``model`` the ranges).
+    meas : Measurements
+        The trial's noisy ranges [m].
+    x0 : ndarray, shape (n_sats, 6)
+        The trial's initial estimate [m, m/s] at ``t_s[0]``.
+    P0 : ndarray, shape (6, 6)
+        Its prior covariance, the same for every satellite [m^2, m^2/s, m^2/s^2].
+    truth : ndarray, shape (n_t, n_sats, 6)
+        The trial's true states [m, m/s].
+    keep_covariance : bool
+        Keep the covariance the NEES uses in the record (tests only: dense).
+
+    Returns
+    -------
+    FilterRecord
+    """
+
+    def __call__(self, pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArray,
+                 truth: FloatArray, *, keep_covariance: bool = False) -> FilterRecord: ...
+
+
+@dataclass(frozen=True)
+class EstimatorEntry:
+    """One registered estimator.
+
+    Attributes
+    ----------
+    name : str
+        The ``--estimator`` name.
+    run : EstimatorRun
+    help : str
+        One line for the CLI help.
+    bound : str
+        Name of the bound it is held against (a key of
+        :func:`~dyncrb.montecarlo.bounds.compute_bounds`).
+    bound_by_neighbours : mapping of str to str
+        Other matching bounds by ``neighbours`` mode (for estimators that read it).
+    reported_bounds : tuple of str
+        Bounds reported beside the matching one (order of the summary).
+    options : tuple of str
+        The :class:`~dyncrb.montecarlo.problem.MonteCarloConfig` fields the runner reads
+        beyond the shared ones (scenario, seed, prior, anchoring, outages).
+    """
+
+    name: str
+    run: EstimatorRun
+    help: str
+    bound: str
+    reported_bounds: tuple[str, ...]
+    options: tuple[str, ...] = ()
+    bound_by_neighbours: Mapping[str, str] = field(default_factory=dict)
+
+    def matching_bound(self, neighbours: str) -> str:
+        """Name of the bound this estimator is held against with ``neighbours``."""
+        if "neighbours" in self.options:
+            return self.bound_by_neighbours.get(neighbours, self.bound)
+        return self.bound
+
+    def bound_names(self, neighbours: str) -> tuple[str, ...]:
+        """The bounds reported, the matching one first."""
+        m = self.matching_bound(neighbours)
+        return (m, *(o for o in self.reported_bounds if o != m))
+
+
+REGISTRY: dict[str, EstimatorEntry] = {}
+
+
+def register(entry: EstimatorEntry) -> EstimatorEntry:
+    """Add ``entry`` to :data:`REGISTRY` (a name may be registered once)."""
+    if entry.name in REGISTRY:
+        raise ParameterError(f"estimator {entry.name!r} is already registered")
+    REGISTRY[entry.name] = entry
+    return entry
+
+
+def estimator_names() -> tuple[str, ...]:
+    """The registered names, in registration order."""
+    return tuple(REGISTRY)
+
+
+def get_estimator(name: str) -> EstimatorEntry:
+    """The entry of ``name``; :class:`~dyncrb._validation.ParameterError` if unknown."""
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise ParameterError(f"estimator = {name!r} is not one of "
+                             f"{', '.join(REGISTRY)}") from None
+
+
+# ---- the built-in estimators (each imports its implementation when it runs) ----
+
+def _run_ekf_local(pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArray,
+                   truth: FloatArray, *, keep_covariance: bool = False) -> FilterRecord:
+    cfg = pb.config
+    rtol = cfg.scenario.propagation.rtol
+    if cfg.neighbours == "consistent":
+        from dyncrb.estimation.neighbourhood import DEFAULT_WINDOW_EPOCHS, NeighbourhoodEKF
+
+        return NeighbourhoodEKF(pb.model, window_epochs=cfg.window_epochs
+                                or DEFAULT_WINDOW_EPOCHS, q_m2_s3=cfg.q_m2_s3,
+                                rtol=rtol).run(x0, P0, meas, truth=truth,
+                                               keep_covariance=keep_covariance)
+    from dyncrb.estimation.ekf import LocalEKF
+
+    return LocalEKF(pb.model, neighbours=cfg.neighbours, q_m2_s3=cfg.q_m2_s3,
+                    rtol=rtol).run(x0, P0, meas, truth=truth, keep_covariance=keep_covariance)
+
+
+def _run_ekf_joint(pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArray,
+                   truth: FloatArray, *, keep_covariance: bool = False) -> FilterRecord:
+    from dyncrb.estimation.ekf import JointEKF
+
+    cfg = pb.config
+    return JointEKF(pb.model, q_m2_s3=cfg.q_m2_s3, rtol=cfg.scenario.propagation.rtol).run(
+        x0, P0, meas, truth=truth, keep_covariance=keep_covariance)
+
+
+def _smoother(kind: str) -> EstimatorRun:
+    def run(pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArray,
+            truth: FloatArray, *, keep_covariance: bool = False) -> FilterRecord:
+        from dyncrb.estimation.factor_graph import run_smoother
+
+        cfg = pb.config
+        return run_smoother(kind, pb.model, x0, P0, meas, q_m2_s3=cfg.q_m2_s3, truth=truth,
+                            window_epochs=cfg.window_epochs,
+                            rtol=cfg.scenario.propagation.rtol,
+                            keep_covariance=keep_covariance)
+    return run
+
+
+register(EstimatorEntry(
+    name="ekf-local", run=_run_ekf_local,
+    help="one EKF per satellite (see --neighbours)",
+    bound="joint", bound_by_neighbours={"truth": "per_satellite"},
+    reported_bounds=("per_satellite", "joint"),
+    options=("neighbours", "q_m2_s3", "window_epochs")))
+register(EstimatorEntry(
+    name="ekf-joint", run=_run_ekf_joint, help="centralised EKF",
+    bound="joint", reported_bounds=("joint", "per_satellite"), options=("q_m2_s3",)))
+register(EstimatorEntry(
+    name="fg-batch", run=_smoother("fg-batch"),
+    help="gtsam batch factor-graph smoother over the span",
+    bound="joint_smoothed", reported_bounds=("joint_smoothed", "joint"),
+    options=("q_m2_s3", "window_epochs")))
+register(EstimatorEntry(
+    name="fg-incremental", run=_smoother("fg-incremental"),
+    help="gtsam incremental fixed-lag smoother (iSAM2; needs --q > 0)",
+    bound="joint", reported_bounds=("joint", "per_satellite"),
+    options=("q_m2_s3", "window_epochs")))
+
+
+__all__ = [
+    "REGISTRY",
+    "TRIAL_ARRAYS",
+    "EstimatorEntry",
+    "EstimatorRun",
+    "FilterRecord",
+    "Recorder",
+    "block_diagonal",
+    "check_run_inputs",
+    "estimator_names",
+    "get_estimator",
+    "nees_blocks",
+    "register",
+]

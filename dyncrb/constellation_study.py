@@ -39,6 +39,7 @@ from dyncrb._progress import Stages
 from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError, check_range
 from dyncrb.constants import GM_EARTH_M3_S2
+from dyncrb.constellation.real import CatalogueConstellation
 from dyncrb.scenario import Scenario
 
 CASES = ("anchored", "anchorless")
@@ -97,7 +98,7 @@ def _walker_shell_index(const: Any) -> IntArray:
 
 
 def _shell_table(const: Any) -> list[dict[str, Any]]:
-    if getattr(const, "kind", "") == "catalogue":
+    if isinstance(const, CatalogueConstellation):
         return [f.to_dict() for f in const.shell_fits]
     out = []
     for sh in const.shells:
@@ -113,7 +114,7 @@ def _shell_table(const: Any) -> list[dict[str, Any]]:
 def mean_period_s(scenario: Scenario) -> float:
     """Period [s] at the mean semi-major axis of the scenario's shells."""
     const = scenario.constellation
-    if getattr(const, "kind", "") == "catalogue":
+    if isinstance(const, CatalogueConstellation):
         return float(const.mean_period_s())
     a = np.concatenate([np.full(sh.n_sats, sh.semi_major_axis_m) for sh in const.shells])
     return 2.0 * math.pi * math.sqrt(float(np.mean(a)) ** 3 / GM_EARTH_M3_S2)
@@ -175,7 +176,7 @@ def run_constellation_study(
     elif duration_s is not None:
         sc = sc.with_time(duration_s=duration_s)
     const = sc.constellation
-    catalogue = getattr(const, "kind", "") == "catalogue"
+    catalogue = isinstance(const, CatalogueConstellation)
     t = sc.t_s
     st = Stages(5 + int(joint) + int(catalogue), enabled=progress)
     timings: dict[str, float] = {}

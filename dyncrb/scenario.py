@@ -350,8 +350,8 @@ def scenario_from_dict(data: dict[str, Any], base_dir: Path | None = None,
                              low_inclusive=False, high=6000.0)
         from dyncrb.constellation.real import catalogue_mean_period_s
 
-        duration = max(step, orbits * catalogue_mean_period_s(src.path, src.kind, epoch,
-                                                              scale))
+        duration = max(step, orbits * catalogue_mean_period_s(
+            src.path, src.kind, epoch, drop_unassigned=src.drop_unassigned))
     tt.finish()
     time = TimeGrid(epoch=epoch, scale=scale, duration_s=duration, step_s=step)
     time.astropy_epoch()  # validates the epoch now, with a clear error
@@ -514,7 +514,7 @@ def catalogue_scenario(
     elif kind not in SOURCES[1:]:
         raise ParameterError(f"catalogue format {kind!r} is not one of 'tle', 'omm'")
     base = load_scenario(None) if base is None else base
-    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.raw.items()}
+    data = _raw_copy(base)
     data.pop("shells", None)
     data["constellation"] = {"source": kind, "file": str(p.resolve()),
                              "drop_unassigned": bool(drop_unassigned)}
@@ -528,8 +528,7 @@ def catalogue_scenario(
     meta = data.setdefault("scenario", {})
     meta["name"] = p.stem
     meta["description"] = f"{kind.upper()} catalogue {p.name}, other settings of {base.name}"
-    base_dir = Path(base.source).resolve().parent if base.source else models_dir()
-    return scenario_from_dict(data, base_dir=base_dir, source=str(p))
+    return scenario_from_dict(data, base_dir=_base_dir(base), source=str(p))
 
 
 def catalogue_format(path: str | Path) -> str:
@@ -545,12 +544,21 @@ def catalogue_format(path: str | Path) -> str:
 
 def with_epoch(scenario: Scenario, epoch: str) -> Scenario:
     """The scenario re-validated with another ``[time].epoch`` (ISO-8601, UTC)."""
-    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in scenario.raw.items()}
+    data = _raw_copy(scenario)
     t = data.setdefault("time", {})
     t["epoch"] = epoch
     t["scale"] = "utc"
-    base_dir = Path(scenario.source).resolve().parent if scenario.source else models_dir()
-    return scenario_from_dict(data, base_dir=base_dir, source=scenario.source)
+    return scenario_from_dict(data, base_dir=_base_dir(scenario), source=scenario.source)
+
+
+def _raw_copy(scenario: Scenario) -> dict[str, Any]:
+    """The scenario's parsed TOML, its tables copied one level deep (for editing)."""
+    return {k: (dict(v) if isinstance(v, dict) else v) for k, v in scenario.raw.items()}
+
+
+def _base_dir(scenario: Scenario) -> Path:
+    """The folder the scenario's relative paths are relative to."""
+    return Path(scenario.source).resolve().parent if scenario.source else models_dir()
 
 
 def builtin_scenarios() -> list[str]:

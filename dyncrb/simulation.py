@@ -14,6 +14,7 @@ import numpy as np
 
 from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError
+from dyncrb.constellation.real import CatalogueConstellation
 from dyncrb.propagation.initial import initial_states
 from dyncrb.propagation.j2 import propagate_numerical
 from dyncrb.propagation.secular import propagate_secular
@@ -107,7 +108,7 @@ def candidate_links(
     if topology not in ("plus_grid", "nearest"):
         raise ParameterError(f"topology = {topology!r} is not one of 'plus_grid', 'nearest'")
     cons = LinkConstraints() if constraints is None else constraints
-    catalogue = getattr(constellation, "kind", "") == "catalogue"
+    catalogue = isinstance(constellation, CatalogueConstellation)
     if topology == "plus_grid" and not catalogue:
         return plus_grid_links(constellation)
     if r0_m is None and (topology == "nearest" or np.any(constellation.shell < 0)):

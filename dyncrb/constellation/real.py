@@ -30,7 +30,6 @@ import numpy as np
 from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError
 from dyncrb.constants import GM_EARTH_M3_S2
-from dyncrb.constellation.walker import WalkerShell
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,12 +69,6 @@ class CatalogueConstellation:
         object.__setattr__(self, "_index", {s: i for i, s in enumerate(self.sat_ids)})
 
     @property
-    def kind(self) -> str:
-        """``"catalogue"`` (a Walker :class:`~dyncrb.constellation.walker.Constellation` has
-        no such attribute)."""
-        return "catalogue"
-
-    @property
     def n_sats(self) -> int:
         """Number of satellites."""
         return len(self.sat_ids)
@@ -84,12 +77,6 @@ class CatalogueConstellation:
     def shell_fits(self) -> tuple[Any, ...]:
         """The shells found (:class:`~dyncrb.constellation.identify.ShellFit`)."""
         return tuple(self.assignment.shells)
-
-    @property
-    def shells(self) -> tuple[WalkerShell, ...]:
-        """The nominal Walker shell of every shell found (for reference: the satellites do not
-        fill them exactly)."""
-        return tuple(f.walker() for f in self.shell_fits)
 
     @property
     def shell(self) -> IntArray:
@@ -169,10 +156,11 @@ def catalogue_default_epoch(path: str, kind: str) -> str:
     return _catalogue(path, kind).default_epoch().utc.isot
 
 
-def catalogue_mean_period_s(path: str, kind: str, epoch: str, scale: str = "utc") -> float:
-    """Period [s] at the mean semi-major axis of a catalogue's shells at ``epoch``."""
-    del scale  # epochs of catalogue scenarios are UTC
-    return catalogue_constellation(path, kind, epoch).mean_period_s()
+def catalogue_mean_period_s(path: str, kind: str, epoch: str, *,
+                            drop_unassigned: bool = False) -> float:
+    """Period [s] at the mean semi-major axis of a catalogue's shells at ``epoch`` (UTC)."""
+    return catalogue_constellation(path, kind, epoch,
+                                   drop_unassigned=drop_unassigned).mean_period_s()
 
 
 @functools.lru_cache(maxsize=4)

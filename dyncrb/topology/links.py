@@ -228,19 +228,24 @@ def link_mask(
     flat = (np.arange(n_t)[:, None] * n_sats + ends[None, :]).ravel()
     deg = np.bincount(flat, weights=np.concatenate([active, active], axis=1).ravel(),
                       minlength=n_t * n_sats).reshape(n_t, n_sats)
-    over = np.nonzero((deg > heads).any(axis=1))[0]
-    for it in over:  # only epochs where some satellite has more links than heads
-        # greedy, shortest first: a link whose two ends have no more links than heads is
-        # always kept and never competes (its ends' limits never bind), so only the links
-        # touching an over-subscribed satellite are matched, with the heads left over
-        act = np.flatnonzero(active[it])
-        busy = deg[it] > heads
-        contested = act[busy[links[act, 0]] | busy[links[act, 1]]]
-        free = heads - np.bincount(links[np.setdiff1d(act, contested)].ravel(),
-                                   minlength=n_sats)
-        kept = contested[_greedy_b_matching_index(links[contested], length[it, contested],
-                                                  free)]
-        active[it, np.setdiff1d(contested, kept)] = False
+    busy = deg > heads  # (n_t, n_sats)
+    if busy.any():
+        # greedy, shortest first, epoch by epoch: a link whose two ends have no more links
+        # than heads is always kept and never competes (its ends' limits never bind), so
+        # only the links touching an over-subscribed satellite are matched, with the heads
+        # left over.  The epochs are independent graphs: one matching over all of them, on
+        # satellites numbered (epoch, satellite), gives each epoch's own result.
+        contested = active & (busy[:, links[:, 0]] | busy[:, links[:, 1]])
+        kept_free = active & ~contested
+        used = np.zeros(n_t * n_sats, dtype=np.int64)
+        tk, lk = np.nonzero(kept_free)
+        np.add.at(used, (tk[:, None] * n_sats + links[lk]).ravel(), 1)
+        tc, lc = np.nonzero(contested)
+        pairs = tc[:, None] * n_sats + links[lc]
+        keep = _greedy_b_matching_index(pairs, length[tc, lc], heads - used)
+        drop = np.ones(tc.size, dtype=bool)
+        drop[keep] = False
+        active[tc[drop], lc[drop]] = False
     return active, length
 
 

@@ -57,6 +57,15 @@ def _report_catalogue(sc: object, quiet: bool) -> None:
               file=sys.stderr)
 
 
+def _add_span(p: argparse.ArgumentParser) -> None:
+    span = p.add_mutually_exclusive_group()
+    span.add_argument("--orbits", type=float, default=None, metavar="N",
+                      help="span in periods of the mean semi-major axis (default: the "
+                      "scenario's span; one orbit for --tle / --omm)")
+    span.add_argument("--duration-s", type=float, default=None, metavar="S",
+                      help="span [s] instead of --orbits")
+
+
 def _load_scenario(args: argparse.Namespace) -> object:
     """The scenario named by --scenario / --tle / --omm, with --epoch applied."""
     sc = _load_scenario_only(args)
@@ -192,12 +201,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     sc_.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     _add_scenario(sc_)
-    span = sc_.add_mutually_exclusive_group()
-    span.add_argument("--orbits", type=float, default=None, metavar="N",
-                      help="span in periods of the mean semi-major axis (default: the "
-                      "scenario's span; one orbit for --tle / --omm)")
-    span.add_argument("--duration-s", type=float, default=None, metavar="S",
-                      help="span [s] instead of --orbits")
+    _add_span(sc_)
     sc_.add_argument("--step-s", type=float, default=None, metavar="S",
                      help="time step [s] (default: the scenario's, 10 s built in)")
     sc_.add_argument("--q", type=float, nargs="+", default=[0.0, 1e-8], metavar="Q_M2_S3",
@@ -259,12 +263,7 @@ def _build_parser() -> argparse.ArgumentParser:
     s.add_argument("--frame", choices=("inertial", "teme"), default="inertial",
                    help="output frame: dyncrb's inertial frame (default) or, for catalogue "
                    "satellites, SGP4's TEME")
-    span = s.add_mutually_exclusive_group()
-    span.add_argument("--orbits", type=float, default=None, metavar="N",
-                      help="span in periods of the mean semi-major axis (default: the "
-                      "scenario's span)")
-    span.add_argument("--duration-s", type=float, default=None, metavar="S",
-                      help="span [s] instead of --orbits")
+    _add_span(s)
     s.add_argument("--quiet", action="store_true", help="no progress output")
     return parser
 
@@ -485,14 +484,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         )
     sc = _load_scenario(args)
     catalogue = sc.constellation_source.is_catalogue
-    if args.orbits is not None:
-        from dyncrb.constellation_study import mean_period_s
+    from dyncrb.constellation_study import with_span
 
-        if args.orbits <= 0:
-            raise ParameterError(f"--orbits {args.orbits:g} must be > 0")
-        sc = sc.with_time(duration_s=max(sc.time.step_s, args.orbits * mean_period_s(sc)))
-    elif args.duration_s is not None:
-        sc = sc.with_time(duration_s=args.duration_s)
+    sc = with_span(sc, orbits=args.orbits, duration_s=args.duration_s)
     if args.frame == "teme" and not catalogue:
         raise ParameterError("--frame teme needs catalogue satellites (--tle, --omm or a "
                              "catalogue scenario): Walker states have no TEME elements")

@@ -120,6 +120,21 @@ def mean_period_s(scenario: Scenario) -> float:
     return 2.0 * math.pi * math.sqrt(float(np.mean(a)) ** 3 / GM_EARTH_M3_S2)
 
 
+def with_span(scenario: Scenario, *, orbits: float | None = None,
+              duration_s: float | None = None) -> Scenario:
+    """The scenario over ``orbits`` periods of its mean semi-major axis (:func:`mean_period_s`)
+    or over ``duration_s`` seconds (at most one of them; neither: unchanged)."""
+    if orbits is not None and duration_s is not None:
+        raise ParameterError("give --orbits or --duration-s, not both")
+    if orbits is not None:
+        check_range("orbits", orbits, low=0.0, low_inclusive=False, high=100.0)
+        return scenario.with_time(duration_s=max(scenario.time.step_s,
+                                                 orbits * mean_period_s(scenario)))
+    if duration_s is not None:
+        return scenario.with_time(duration_s=duration_s)
+    return scenario
+
+
 def run_constellation_study(
     scenario: Scenario,
     *,
@@ -165,16 +180,10 @@ def run_constellation_study(
     from dyncrb.simulation import initial_scenario_states
 
     t_start = time.perf_counter()
-    if orbits is not None and duration_s is not None:
-        raise ParameterError("give --orbits or --duration-s, not both")
     for q in q_values:
         check_range("q_m2_s3", q, low=0.0, high=1.0, unit="m^2/s^3")
     sc = scenario if step_s is None else scenario.with_time(step_s=step_s)
-    if orbits is not None:
-        check_range("orbits", orbits, low=0.0, low_inclusive=False, high=100.0)
-        sc = sc.with_time(duration_s=max(sc.time.step_s, orbits * mean_period_s(sc)))
-    elif duration_s is not None:
-        sc = sc.with_time(duration_s=duration_s)
+    sc = with_span(sc, orbits=orbits, duration_s=duration_s)
     const = sc.constellation
     catalogue = isinstance(const, CatalogueConstellation)
     t = sc.t_s
@@ -365,4 +374,4 @@ def constellation_summary(res: ConstellationStudy, scenario: Scenario) -> dict[s
 
 
 __all__ = ["ConstellationStudy", "constellation_summary", "mean_period_s",
-           "run_constellation_study"]
+           "run_constellation_study", "with_span"]

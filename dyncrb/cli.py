@@ -96,7 +96,7 @@ def _load_scenario_only(args: argparse.Namespace) -> object:
 
 def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
     from dyncrb.montecarlo.estimators import REGISTRY
-    from dyncrb.montecarlo.problem import NEIGHBOURS
+    from dyncrb.montecarlo.problem import MP_SOLVERS, NEIGHBOURS
 
     p.add_argument("--estimator", choices=tuple(REGISTRY), required=True,
                    help="; ".join(f"{name}: {e.help}" for name, e in REGISTRY.items()))
@@ -128,6 +128,15 @@ def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--window-epochs", type=int, default=0,
                    help="fg-batch/fg-incremental: epochs per window (0: the whole span); "
                    "ekf-local consistent: epochs between restarts (0: 10)")
+    p.add_argument("--rounds", type=int, default=10,
+                   help="distributed: solver rounds (messages per link and direction) per "
+                   "epoch (default 10)")
+    p.add_argument("--mp-solver", choices=MP_SOLVERS, default="chebyshev",
+                   help="distributed: message-passing solver (default chebyshev)")
+    p.add_argument("--replicas", type=int, default=128,
+                   help="distributed: error replicas behind its covariance (default 128)")
+    p.add_argument("--message-loss", type=float, default=0.0, metavar="P",
+                   help="distributed: probability that a solver message is lost (default 0)")
     p.add_argument("--t-converged-s", type=float, default=1000.0,
                    help="start of the efficiency window [s] (default 1000)")
     p.add_argument("--t-nees-s", type=float, default=None,
@@ -442,6 +451,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         q_m2_s3=args.q, prior_sigma_m=args.prior_sigma_m, prior_sigma_m_s=args.prior_sigma_m_s,
         anchored=not args.anchorless, neighbours=args.neighbours,
         outage_probability=args.outages, window_epochs=args.window_epochs,
+        rounds=args.rounds, mp_solver=args.mp_solver, replicas=args.replicas,
+        message_loss=args.message_loss,
         t_converged_s=args.t_converged_s, t_nees_s=args.t_nees_s)
     s = run_montecarlo(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
                        progress=not args.quiet, figures=not args.no_figures)

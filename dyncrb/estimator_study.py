@@ -37,6 +37,7 @@ class Case:
     q: float
     trials: int
     neighbours: str = "consistent"
+    message_loss: float = 0.0
     t_converged_s: float = 1000.0
     t_nees_s: float | None = None
     duration_s: float | None = None
@@ -50,7 +51,9 @@ def study_cases(*, quick: bool = False, trials: int = 200) -> list[Case]:
                      duration_s=d)
                 for e, q in (("ekf-joint", 0.0), ("ekf-joint", Q_SMALL), ("fg-batch", 0.0))] + [
             Case(f"walker_ekf-local_{nb}_q0", "walker_12x10", "ekf-local", 0.0, n, nb,
-                 t_converged_s=200.0, duration_s=d) for nb in ("naive", "reff", "consistent", "truth")]
+                 t_converged_s=200.0, duration_s=d) for nb in ("naive", "reff", "consistent", "truth")] + [
+            Case("walker_distributed_q0", "walker_12x10", "distributed", 0.0, n,
+                 t_converged_s=200.0, duration_s=d)]
     few = max(2, trials // 10)
     return [
         Case("walker_ekf-joint_q0", "walker_12x10", "ekf-joint", 0.0, trials, t_nees_s=2860.0),
@@ -61,6 +64,13 @@ def study_cases(*, quick: bool = False, trials: int = 200) -> list[Case]:
           for nb in ("naive", "reff", "consistent", "truth")),
         *(Case(f"starlink_ekf-local_{nb}_q0", "starlink_phase1", "ekf-local", 0.0, 2, nb)
           for nb in ("naive", "reff", "consistent")),
+        # the distributed filter (issue 12): both q, messages lost with p = 0.1
+        *(Case(f"walker_distributed{tag}_q{q:g}", "walker_12x10", "distributed", q, trials,
+               message_loss=p)
+          for q in (0.0, Q_SMALL) for p, tag in ((0.0, ""), (0.1, "_loss0.1"))),
+        *(Case(f"starlink_distributed{tag}_q{q:g}", "starlink_phase1", "distributed", q, 4,
+               message_loss=p)
+          for q in (0.0, Q_SMALL) for p, tag in ((0.0, ""), (0.1, "_loss0.1"))),
     ]
 
 
@@ -73,8 +83,8 @@ def case_config(case: Case) -> MonteCarloConfig:
     """The Monte Carlo configuration of a case (seed 0, 1 km / 1 m/s prior, anchored)."""
     return MonteCarloConfig(scenario=_scenario(case), estimator=case.estimator,
                             trials=case.trials, seed=0, q_m2_s3=case.q,
-                            neighbours=case.neighbours, t_converged_s=case.t_converged_s,
-                            t_nees_s=case.t_nees_s)
+                            neighbours=case.neighbours, message_loss=case.message_loss,
+                            t_converged_s=case.t_converged_s, t_nees_s=case.t_nees_s)
 
 
 def _row(case: Case, s: dict[str, Any], run: dict[str, Any]) -> dict[str, Any]:
@@ -95,6 +105,7 @@ def _row(case: Case, s: dict[str, Any], run: dict[str, Any]) -> dict[str, Any]:
         "anees_pos_fraction_in_99": s["anees_pos"]["window_fraction_in_99"],
         "failure": s.get("failure", {}).get("flag"),
         "trial_wall_s_mean": run["trial_wall_s_mean"],
+        "estimator_costs": s.get("estimator_costs"),
     }
 
 

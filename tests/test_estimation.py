@@ -30,9 +30,14 @@ def small_problem(load_variant, small_shell):
 def test_trial_streams_are_the_spawned_children():
     ss = np.random.SeedSequence(7).spawn(5)
     for k in (0, 3):
-        ref = [np.random.default_rng(c).standard_normal(4) for c in ss[k].spawn(4)]
+        ref = [np.random.default_rng(c).standard_normal(4) for c in ss[k].spawn(5)]
         got = [g.standard_normal(4) for g in trial_generators(7, k).values()]
         for a, b in zip(ref, got, strict=True):
+            np.testing.assert_array_equal(a, b)
+        # the "estimator" stream came fifth: the first four are those of spawn(4), as before
+        four = [np.random.default_rng(c).standard_normal(4)
+                for c in np.random.SeedSequence(7).spawn(5)[k].spawn(4)]
+        for a, b in zip(four, got[:4], strict=True):
             np.testing.assert_array_equal(a, b)
     a = trial_generators(7, 0)["isl"].standard_normal(8)
     b = trial_generators(7, 1)["isl"].standard_normal(8)

@@ -12,9 +12,11 @@ With a white-acceleration intensity ``q > 0`` the true states follow
 
 Randomness
 ----------
-:func:`trial_generators` gives each trial four independent streams (``prior``, ``process``,
-``isl``, ``gs``) from ``SeedSequence(seed).spawn(n_trials)[trial]``; the same ``(seed, trial)``
-gives the same numbers on any machine and in any order of execution.
+:func:`trial_generators` gives each trial five independent streams (``prior``, ``process``,
+``isl``, ``gs``, and ``estimator`` for randomised estimators) from
+``SeedSequence(seed).spawn(n_trials)[trial]``; the same ``(seed, trial)`` gives the same numbers
+on any machine and in any order of execution (a child's stream does not depend on how many
+siblings are spawned, so adding the fifth left the first four as they were).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from dyncrb.bounds.pcrb import white_acceleration_factor
 from dyncrb.propagation.j2 import propagate_numerical
 from dyncrb.propagation.trajectory import Trajectory
 
-STREAMS = ("prior", "process", "isl", "gs")
+STREAMS = ("prior", "process", "isl", "gs", "estimator")
 
 
 def trial_seed_sequence(seed: int, trial: int) -> np.random.SeedSequence:
@@ -38,7 +40,8 @@ def trial_seed_sequence(seed: int, trial: int) -> np.random.SeedSequence:
 
 
 def trial_generators(seed: int, trial: int) -> dict[str, np.random.Generator]:
-    """Independent generators ``{"prior", "process", "isl", "gs"}`` of one trial."""
+    """Independent generators ``{"prior", "process", "isl", "gs", "estimator"}`` of one
+    trial."""
     children = trial_seed_sequence(seed, trial).spawn(len(STREAMS))
     return {name: np.random.default_rng(c) for name, c in zip(STREAMS, children, strict=True)}
 

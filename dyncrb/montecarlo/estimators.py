@@ -40,7 +40,7 @@ from dyncrb._validation import ParameterError
 
 if TYPE_CHECKING:
     from dyncrb.measurement.model import Measurements, RangeModel
-    from dyncrb.montecarlo.problem import Problem
+    from dyncrb.montecarlo.problem import MonteCarloConfig, Problem
 
 # the per-epoch arrays of a record that the harness stores per trial
 TRIAL_ARRAYS = ("pos_err2", "trace_pos", "nees", "nees_pos")
@@ -206,6 +206,8 @@ class EstimatorRun(Protocol):
         The trial's true states [m, m/s].
     keep_covariance : bool
         Keep the covariance the NEES uses in the record (tests only: dense).
+    rng : numpy Generator, optional
+        The trial's ``estimator`` stream, for randomised estimators (the others ignore it).
 
     Returns
     -------
@@ -213,7 +215,8 @@ class EstimatorRun(Protocol):
     """
 
     def __call__(self, pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArray,
-                 truth: FloatArray, *, keep_covariance: bool = False) -> FilterRecord: ...
+                 truth: FloatArray, *, keep_covariance: bool = False,
+                 rng: np.random.Generator | None = None) -> FilterRecord: ...
 
 
 @dataclass(frozen=True)
@@ -237,6 +240,9 @@ class EstimatorEntry:
     options : tuple of str
         The :class:`~dyncrb.montecarlo.problem.MonteCarloConfig` fields the runner reads
         beyond the shared ones (scenario, seed, prior, anchoring, outages).
+    costs : callable, optional
+        ``costs(config) -> dict``: what the harness reports of the estimator's own costs
+        (a decentralised estimator's rounds and bytes per link and epoch).
     """
 
     name: str
@@ -246,6 +252,7 @@ class EstimatorEntry:
     reported_bounds: tuple[str, ...]
     options: tuple[str, ...] = ()
     bound_by_neighbours: Mapping[str, str] = field(default_factory=dict)
+    costs: Callable[[MonteCarloConfig], dict[str, Any]] | None = None
 
     def matching_bound(self, neighbours: str) -> str:
         """Name of the bound this estimator is held against with ``neighbours``."""
@@ -287,7 +294,8 @@ def get_estimator(name: str) -> EstimatorEntry:
 # ---- the built-in estimators (each imports its implementation when it runs) ----
 
 def _run_ekf_local(pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArray,
-                   truth: FloatArray, *, keep_covariance: bool = False) -> FilterRecord:
+                   truth: FloatArray, *, keep_covariance: bool = False,
+                   rng: np.random.Generator | None = None) -> FilterRecord:
     cfg = pb.config
     rtol = cfg.scenario.propagation.rtol
     if cfg.neighbours == "consistent":
@@ -304,7 +312,8 @@ def _run_ekf_local(pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArr
 
 
 def _run_ekf_joint(pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArray,
-                   truth: FloatArray, *, keep_covariance: bool = False) -> FilterRecord:
+                   truth: FloatArray, *, keep_covariance: bool = False,
+                   rng: np.random.Generator | None = None) -> FilterRecord:
     from dyncrb.estimation.ekf import JointEKF
 
     cfg = pb.config
@@ -314,7 +323,8 @@ def _run_ekf_joint(pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArr
 
 def _smoother(kind: str) -> EstimatorRun:
     def run(pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArray,
-            truth: FloatArray, *, keep_covariance: bool = False) -> FilterRecord:
+            truth: FloatArray, *, keep_covariance: bool = False,
+            rng: np.random.Generator | None = None) -> FilterRecord:
         from dyncrb.estimation.factor_graph import run_smoother
 
         cfg = pb.config
@@ -323,6 +333,39 @@ def _smoother(kind: str) -> EstimatorRun:
                             rtol=cfg.scenario.propagation.rtol,
                             keep_covariance=keep_covariance)
     return run
+
+
+def _distributed_filter(pb: Problem) -> Any:
+    from dyncrb.estimation.distributed import DistributedFilter
+
+    cfg = pb.config
+    return DistributedFilter(pb.model, q_m2_s3=cfg.q_m2_s3, rounds=cfg.rounds,
+                             solver=cfg.mp_solver, replicas=cfg.replicas,
+                             message_loss=cfg.message_loss,
+                             rtol=cfg.scenario.propagation.rtol)
+
+
+def _run_distributed(pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArray,
+                     truth: FloatArray, *, keep_covariance: bool = False,
+                     rng: np.random.Generator | None = None) -> FilterRecord:
+    return _distributed_filter(pb).run(x0, P0, meas, truth=truth, rng=rng,
+                                       keep_covariance=keep_covariance)
+
+
+def _distributed_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
+    from dyncrb.estimation.distributed import (
+        DEFAULT_RELINEARISE_S,
+        bytes_per_link_epoch,
+        relinearisation_epochs,
+    )
+
+    return {"rounds_per_epoch": cfg.rounds, "solver": cfg.mp_solver, "replicas": cfg.replicas,
+            "message_loss": cfg.message_loss,
+            "relinearisation_epochs": ([] if cfg.q_m2_s3 else
+                                       relinearisation_epochs(cfg.scenario.t_s,
+                                                              DEFAULT_RELINEARISE_S)),
+            "bytes_per_link_epoch": bytes_per_link_epoch(cfg.rounds, cfg.mp_solver,
+                                                         cfg.replicas)}
 
 
 register(EstimatorEntry(
@@ -334,6 +377,13 @@ register(EstimatorEntry(
 register(EstimatorEntry(
     name="ekf-joint", run=_run_ekf_joint, help="centralised EKF",
     bound="joint", reported_bounds=("joint", "per_satellite"), options=("q_m2_s3",)))
+register(EstimatorEntry(
+    name="distributed", run=_run_distributed,
+    help="distributed information filter: message passing over the links, replica "
+    "covariances (see --rounds, --mp-solver, --replicas, --message-loss)",
+    bound="joint", reported_bounds=("joint", "per_satellite"),
+    options=("q_m2_s3", "rounds", "mp_solver", "replicas", "message_loss"),
+    costs=_distributed_costs))
 register(EstimatorEntry(
     name="fg-batch", run=_smoother("fg-batch"),
     help="gtsam batch factor-graph smoother over the span",

@@ -227,7 +227,10 @@ def run_montecarlo(
                         names[0], t_converged_s=config.t_converged_s,
                         t_nees_s=config.nees_from_s, trace_pos=stack["trace_pos"])
     summary["estimator"] = config.estimator
-    reads = get_estimator(config.estimator).options
+    entry = get_estimator(config.estimator)
+    reads = entry.options
+    if entry.costs is not None:
+        summary["estimator_costs"] = entry.costs(config)
     summary["neighbours"] = config.neighbours if "neighbours" in reads else None
     summary["q_m2_s3"] = config.q_m2_s3
     summary["anchored"] = config.anchored

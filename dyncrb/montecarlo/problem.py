@@ -31,6 +31,10 @@ from dyncrb.scenario import Scenario
 # the registered estimators (dyncrb.montecarlo.estimators.REGISTRY) at import time
 ESTIMATORS = estimator_names()
 NEIGHBOURS = ("naive", "reff", "consistent", "truth")
+MP_SOLVERS = ("chebyshev", "jacobi", "gbp")  # dyncrb.estimation.distributed.SOLVERS
+# settings read by one estimator only: left out of the others' fingerprints, so that adding
+# them did not change the fingerprints (and the resumability) of earlier runs
+_OWN_FIELDS = {"distributed": ("rounds", "mp_solver", "replicas", "message_loss")}
 # entropy tag of the outage pattern's stream, distinct from every trial's SeedSequence(seed, (k,))
 _OUTAGE_TAG = 0x6F757467
 
@@ -65,6 +69,11 @@ class MonteCarloConfig:
         Epochs per window of the factor-graph smoothers (0: the whole span), or between the
         covariance-intersection restarts of ``ekf-local`` with ``consistent`` neighbours (0:
         :data:`~dyncrb.estimation.neighbourhood.DEFAULT_WINDOW_EPOCHS`).
+    rounds, mp_solver, replicas, message_loss
+        ``distributed`` only (:class:`~dyncrb.estimation.distributed.DistributedFilter`):
+        solver rounds per epoch (1 ... 1000), the solver (``chebyshev``, ``jacobi``, ``gbp``),
+        error replicas (8 ... 4096) and the probability that a solver message is lost
+        ([0, 1)).
     t_converged_s : float
         Start of the window over which efficiency is summarised [s].
     t_nees_s : float or None
@@ -82,6 +91,10 @@ class MonteCarloConfig:
     neighbours: str = "consistent"
     outage_probability: float = 0.0
     window_epochs: int = 0
+    rounds: int = 10
+    mp_solver: str = "chebyshev"
+    replicas: int = 128
+    message_loss: float = 0.0
     t_converged_s: float = 1000.0
     t_nees_s: float | None = None
     extra: dict[str, Any] = field(default_factory=dict)
@@ -101,6 +114,13 @@ class MonteCarloConfig:
         check_range("outage_probability", self.outage_probability, low=0.0, high=1.0,
                     high_inclusive=False)
         check_int("window_epochs", self.window_epochs, low=0)
+        check_int("rounds", self.rounds, low=1, high=1000)
+        if self.mp_solver not in MP_SOLVERS:
+            raise ParameterError(f"mp_solver = {self.mp_solver!r} is not one of "
+                                 f"{', '.join(MP_SOLVERS)}")
+        check_int("replicas", self.replicas, low=8, high=4096)
+        check_range("message_loss", self.message_loss, low=0.0, high=1.0,
+                    high_inclusive=False)
         span = float(self.scenario.t_s[-1])
         check_range("t_converged_s", self.t_converged_s, low=0.0, high=span, unit="s")
         if self.t_nees_s is not None:
@@ -113,7 +133,10 @@ class MonteCarloConfig:
 
     def describe(self) -> dict[str, Any]:
         """JSON-ready description (the scenario by its settings)."""
-        d = {k: v for k, v in asdict(self).items() if k != "scenario"}
+        own = {f for fields in _OWN_FIELDS.values() for f in fields}
+        mine = set(_OWN_FIELDS.get(self.estimator, ()))
+        d = {k: v for k, v in asdict(self).items()
+             if k != "scenario" and (k not in own or k in mine)}
         d["scenario"] = self.scenario.to_dict()
         if self.estimator == "ekf-local" and self.neighbours == "consistent":
             # the algorithm behind the name changed (restart by fusion, 10-epoch windows):
@@ -240,11 +263,13 @@ def run_estimator(pb: Problem, trial: int, *, keep_covariance: bool = False) -> 
     ``pb.config.estimator`` (``keep_covariance``: keep the NEES covariance, for tests)."""
     truth, meas, x0 = trial_truth_and_measurements(pb, trial)
     entry = get_estimator(pb.config.estimator)
-    return entry.run(pb, meas, x0, pb.P0, truth, keep_covariance=keep_covariance)
+    rng = trial_generators(pb.config.seed, trial)["estimator"]
+    return entry.run(pb, meas, x0, pb.P0, truth, keep_covariance=keep_covariance, rng=rng)
 
 
 __all__ = [
     "ESTIMATORS",
+    "MP_SOLVERS",
     "NEIGHBOURS",
     "MonteCarloConfig",
     "Problem",

@@ -1,0 +1,558 @@
+"""Decentralised filter by message passing over the links: a distributed information filter
+whose error covariance is carried by replicas.
+
+Why information form
+--------------------
+With ``Q = 0`` and block-diagonal state-transition matrices the joint information matrix of
+the whole constellation keeps the sparsity of the links: prediction maps its blocks as
+``Y_ij <- Phi_i^-T Y_ij Phi_j^-1`` (each satellite with its own STM and its neighbour's), and a
+range adds ``u u^T / sigma^2`` to the two diagonal position blocks and subtracts it from their
+link block.  So every satellite can hold its own rows of the centralised filter's information
+exactly: its diagonal block, its link blocks and its share of the information vector.  What it
+cannot do alone is the solve that turns information into an estimate; that is the message
+passing, a fixed number of rounds per epoch (:mod:`dyncrb.estimation.message_passing`).
+
+The estimate and its residual
+-----------------------------
+Satellite ``i`` keeps its estimate ``x_i`` [m, m/s] and the residual ``r_i = (y - Y x)_i`` of
+the information vector.  A solver round moves ``x`` towards ``Y^-1 y``; what it has not solved
+stays in ``r`` and is carried to the next epoch (``r <- Phi^-T r``, exact for linear dynamics),
+so a limited number of rounds delays information but never loses it.  A range linearised at
+the current estimates adds ``H^T R^-1 (z - h(x))`` to ``r``.  With unlimited rounds this is the
+centralised extended information filter, equal to :class:`~dyncrb.estimation.ekf.JointEKF` to
+the solver's tolerance (tests).
+
+A satellite knows a neighbour's estimate as last received; the neighbour's later moves are
+*pending* for it and enter its residual (``r_i -= Y_ij Delta_j``) when a message carrying them
+arrives.  Every range exchange carries the two ends' estimates (a time-of-arrival range needs a
+packet exchange anyway), so both ends linearise a range at the same point.  A lost solver
+message (``message_loss``) only delays: the receiver keeps the pending moves.
+
+Solvers (``solver``)
+--------------------
+``"chebyshev"`` (default)
+    Chebyshev iteration preconditioned by the satellites' own blocks (Saad 2003, Alg. 12.1) on
+    the spectrum ``[a, 2]`` of ``D^-1 Y``.  ``Y <= 2 D`` holds exactly, because every range term
+    ``[[G, -G], [-G, G]] <= 2 diag(G, G)`` and prediction is a block-diagonal congruence.  One
+    polynomial runs over ``cycle`` epochs: its last step is carried (transformed by ``Phi``), so
+    its degree grows to ``cycle x rounds``, and every iterate's error is a scaled Chebyshev
+    polynomial, at most 1 on ``[0, 2]``: nothing is amplified.  Each round a satellite sends
+    its move.
+``"jacobi"``
+    Damped block Jacobi (``omega``): the same messages, slower.
+``"gbp"``
+    Gaussian belief propagation on ``Y`` with its diagonal blocks loaded by ``1 + loading``
+    (precision messages carried across epochs, information messages from zero each epoch),
+    then every satellite moves to its belief mean.  Without the loading the means of loopy
+    GBP after a few rounds are far off (hundreds of km in the first epochs, measured) and the
+    filter diverges; with it GBP is stable and slower than Chebyshev (measured, see
+    ``docs/distributed.md``).
+
+Relinearisation (``Q = 0``)
+---------------------------
+A Q = 0 information filter never forgets: ranges linearised while the estimates were still
+kilometres off keep their linearisation error for ever, and the local solvers' early lag keeps
+the estimates off for longer than the centralised filter's.  Measured on Walker 12 x 10, this
+left the filter overconfident (position NEES 1.5-1.9) and 1.2-1.4 times the centralised error
+after an orbit.  So at ``relinearise_s * 2^j`` (250, 500, 1000, 2000, 4000 s by default) every
+satellite rebuilds its rows of ``Y`` and its residual from the ranges it stored, linearised
+along its current estimate and its copies of its neighbours' propagated back to each range's
+epoch: one Gauss-Newton step of the batch problem at the current estimate (no messages beyond
+the range exchange).  The two-body + J2 flow is time-reversible, so the backward flow is the
+forward one from ``(r, -v)``.
+
+Error covariance by replicas
+----------------------------
+A satellite cannot know its marginal covariance ``(Y^-1)_ii`` without a global solve (the GBP
+belief covariances of a loopy graph are not the marginals; the tests measure by how much), and
+with limited rounds, losses and the approximate process noise below the estimate is not the
+centralised filter's anyway.  The filter therefore carries ``M`` *replicas* of its own error:
+vectors ``e_s`` with ``e_s(0) ~ N(0, P_0)``, propagated by ``Phi`` plus a draw of ``N(0, Q)`` per
+step, updated with the innovation a range would have had, ``sigma xi - H e_s`` (``xi`` standard
+normal, one per range: both ends of a link draw the same from a shared seed), and solved by the
+*same* linear iteration, round by round, through the same losses.  In the linearised model the
+error ``x_hat - x`` follows exactly this recursion with inputs of the same law, so ``P_i = (1/M)
+sum_s e_{s,i} e_{s,i}^T`` is an unbiased estimate of the satellite's actual error covariance,
+whatever the rounds, losses and approximations.  (The NEES with an estimated covariance has
+the mean ``d M / (M - d - 1)``: 1.06 of ``d`` for the 6 states, 1.03 for the 3 positions at the
+default ``M = 128``.)  The replicas travel with the estimate: ``1 + M`` columns in every message.
+The ranges carry the Gaussian second-order terms of ``|d|``
+(:func:`~dyncrb.estimation.neighbourhood.range_second_order`) with the line-of-sight covariance
+from the replicas.
+
+Process noise
+-------------
+With ``Q > 0`` the exact prediction ``(Phi Y^-1 Phi^T + Q)^-1`` is dense.  The filter uses the
+congruence ``Y <- S^T Y S``, ``S = blockdiag(S_i)`` with ``S_i^T P_i^-1 S_i = (P_i + Q)^-1`` from
+the satellite's own replica covariance ``P_i``: each marginal grows by exactly ``Q`` and the
+correlations between satellites are kept (the exact update keeps the cross-covariances
+instead).  It is local and keeps the sparsity; it changes the gain, not the honesty of the
+covariance (the replicas), and it costs accuracy (measured).  Relinearisation needs ``Q = 0``.
+
+Rounds and bytes
+----------------
+Per epoch: one range exchange per active link (each end's estimate and replicas, ``6 (1 + M)``
+numbers), then ``rounds`` solver rounds of ``6 (1 + M)`` numbers (GBP: plus a 21-number
+precision).  :meth:`DistributedFilter.bytes_per_link_epoch` counts them (float64, both
+directions).
+
+Units: metres, seconds; states ``[r, v]`` in the propagation frame.
+
+References: Saad (2003), *Iterative methods for sparse linear systems*, ch. 12; Weiss &
+Freeman (2001) and Bickson (2008) for GBP; Murai et al. (2022), "Robot Web"; Thrun et al.
+(2004) and Eustice et al. (2006) on sparse information filters; Evensen (2009) on ensembles
+of error realisations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from dyncrb._typing import FloatArray
+from dyncrb._validation import ParameterError, check_int, check_range
+from dyncrb.bounds.pcrb import white_acceleration_q
+from dyncrb.estimation.ekf import propagate_step
+from dyncrb.estimation.message_passing import BlockSparse, DirectedEdges, GaussianBP
+from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
+from dyncrb.montecarlo.estimators import FilterRecord, Recorder, check_run_inputs
+
+SOLVERS = ("chebyshev", "jacobi", "gbp")
+DEFAULT_ROUNDS = 10
+DEFAULT_REPLICAS = 128
+DEFAULT_RELINEARISE_S = 250.0
+_BYTES = 8  # float64
+
+
+def _t(a: FloatArray) -> FloatArray:
+    return np.swapaxes(a, -1, -2)
+
+
+def _add_blocks(target: FloatArray, idx: np.ndarray, blocks: FloatArray) -> None:
+    """``target[idx] += blocks`` with repeated indices summed."""
+    if idx.size:
+        np.add.at(target, idx, blocks)
+
+
+def relinearisation_epochs(t_s: FloatArray, first_s: float | None) -> list[int]:
+    """Indices of the epochs at ``t_s[0] + first_s * 2^j`` (the first epoch at or after each);
+    none for ``first_s = None``."""
+    t = np.asarray(t_s, dtype=float)
+    if first_s is None or t.size < 2:
+        return []
+    out: list[int] = []
+    ts = float(first_s)
+    while t[0] + ts <= t[-1]:
+        k = int(np.searchsorted(t, t[0] + ts))
+        if k not in out:
+            out.append(k)
+        ts *= 2.0
+    return out
+
+
+def bytes_per_link_epoch(rounds: int, solver: str, replicas: int) -> dict[str, int]:
+    """Bytes per active link and epoch, both directions, float64: the range exchange (each
+    end's estimate and replicas) and the solver rounds; ``estimate_only_total`` is what the
+    same rounds would cost without the replicas."""
+    def per(C: int) -> dict[str, int]:
+        msg = (21 + 6 * C) if solver == "gbp" else 6 * C
+        out = {"range_exchange": 2 * 6 * C * _BYTES, "solver": 2 * rounds * msg * _BYTES}
+        out["total"] = out["range_exchange"] + out["solver"]
+        return out
+
+    out = per(1 + replicas)
+    out["estimate_only_total"] = per(1)["total"]
+    return out
+
+
+class DistributedFilter:
+    """Distributed information filter with replica covariances (module docstring).
+
+    Parameters
+    ----------
+    model : RangeModel
+        The ranges taken at every epoch and their noise.
+    q_m2_s3 : float
+        White-acceleration intensity [m^2/s^3] of the filter's process noise (>= 0).
+    rounds : int
+        Solver rounds (messages per link and direction) per epoch (1 ... 1000).
+    solver : {"chebyshev", "jacobi", "gbp"}
+        The message-passing solver (module docstring).
+    replicas : int
+        Error replicas ``M`` behind the covariance (8 ... 4096).
+    message_loss : float
+        Probability that a solver message is lost, in [0, 1) (range exchanges are not: a
+        range exists only if its exchange went through).
+    cheb_low : float
+        Lower end ``a`` of the Chebyshev spectrum, in (0, 1).
+    cycle : int
+        Epochs per Chebyshev polynomial (1 ... 100000).
+    omega : float
+        Jacobi relaxation, in (0, 2).
+    loading : float
+        GBP diagonal loading (>= 0).
+    relinearise_s : float or None
+        First relinearisation time after the first epoch [s]; then at every doubling of it
+        (``Q = 0`` only; None: never).
+    second_order : bool
+        Second-order range terms.
+    rtol : float
+        Tolerance of the prediction integrator.
+    """
+
+    def __init__(self, model: RangeModel, *, q_m2_s3: float = 0.0,
+                 rounds: int = DEFAULT_ROUNDS, solver: str = "chebyshev",
+                 replicas: int = DEFAULT_REPLICAS, message_loss: float = 0.0,
+                 cheb_low: float = 3e-4, cycle: int = 10, omega: float = 0.7,
+                 loading: float = 0.3,
+                 relinearise_s: float | None = DEFAULT_RELINEARISE_S,
+                 second_order: bool = True, rtol: float = 1e-11) -> None:
+        if solver not in SOLVERS:
+            raise ParameterError(f"solver = {solver!r} is not one of {', '.join(SOLVERS)}")
+        self.model = model
+        self.q = check_range("q_m2_s3", q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")
+        self.rounds = check_int("rounds", rounds, low=1, high=1000)
+        self.solver = solver
+        self.M = check_int("replicas", replicas, low=8, high=4096)
+        self.p_loss = check_range("message_loss", message_loss, low=0.0, high=1.0,
+                                  high_inclusive=False)
+        self.cheb_low = check_range("cheb_low", cheb_low, low=0.0, high=1.0,
+                                    low_inclusive=False, high_inclusive=False)
+        self.cycle = check_int("cycle", cycle, low=1, high=100000)
+        self.omega = check_range("omega", omega, low=0.0, high=2.0, low_inclusive=False,
+                                 high_inclusive=False)
+        self.loading = check_range("loading", loading, low=0.0, high=1e6)
+        self.relinearise_s = (None if relinearise_s is None else
+                              check_range("relinearise_s", relinearise_s, low=0.0,
+                                          low_inclusive=False, unit="s"))
+        self.second_order = bool(second_order)
+        self.rtol = rtol
+        self.edges = DirectedEdges.of(model.links, model.n_sats)
+
+    def relinearisation_epochs(self) -> list[int]:
+        """Epoch indices at which the filter relinearises (``relinearise_s * 2^j``)."""
+        if self.q:
+            return []
+        return relinearisation_epochs(self.model.t_s, self.relinearise_s)
+
+    def bytes_per_link_epoch(self) -> dict[str, int]:
+        """Bytes per active link and epoch, both directions (float64)."""
+        return bytes_per_link_epoch(self.rounds, self.solver, self.M)
+
+    # --- the filter -------------------------------------------------------------------------
+
+    def _predict(self, st: _State, dt: float) -> None:
+        x, Phi = propagate_step(st.x, dt, rtol=self.rtol)
+        Pi = np.linalg.inv(Phi)
+        st.x = x
+        st.e = Phi @ st.e
+        Y, g = st.Y, self.edges
+        Y.diag = _t(Pi) @ Y.diag @ Pi
+        a, b = g.links[:, 0], g.links[:, 1]
+        Y.off = _t(Pi[a]) @ Y.off @ Pi[b]
+        st.r = _t(Pi) @ st.r
+        st.pending = Phi[g.src] @ st.pending
+        st.step = Phi @ st.step
+        if st.bp is not None:
+            st.bp.transform(Pi)
+        if self.q:
+            Q = white_acceleration_q(dt, self.q)
+            self._process_noise(st, Q)
+            w = np.linalg.cholesky(Q) @ st.rng.standard_normal((x.shape[0], 6, self.M))
+            st.e += w  # the truth's kick: not a move of any estimate, so nothing pending
+
+    def _process_noise(self, st: _State, Q: FloatArray) -> None:
+        """``Y <- S^T Y S`` with ``S = blockdiag(S_i)`` chosen from the satellites' own
+        error covariances ``P_i`` (their replicas): ``S_i^T P_i^-1 S_i = (P_i + Q)^-1``, so
+        each marginal grows by exactly ``Q`` and the correlations between satellites are
+        kept (module docstring); the residuals follow, ``r <- S^T r``."""
+        Y = st.Y
+        a, b = self.edges.links[:, 0], self.edges.links[:, 1]
+        P = st.covariances()
+        L = np.linalg.cholesky(P)
+        Ln = np.linalg.cholesky(P + Q)
+        S = L @ np.linalg.inv(Ln)  # S^T P^-1 S = Ln^-T L^T L^-T L^-1 L Ln^-1 = (P + Q)^-1
+        Y.diag = _t(S) @ Y.diag @ S
+        Y.diag = 0.5 * (Y.diag + _t(Y.diag))
+        Y.off = _t(S[a]) @ Y.off @ S[b]
+        st.r = _t(S) @ st.r
+
+    def _refresh(self, st: _State, dmask: np.ndarray) -> None:
+        """Messages over the directed edges ``dmask`` carried the senders' current states:
+        their pending moves enter the receivers' residuals."""
+        e = np.flatnonzero(dmask)
+        if e.size == 0:
+            return
+        g = self.edges
+        corr = st.Y.edge_blocks()[e] @ st.pending[e]
+        st.r -= np.asarray(g.incoming[:, e] @ corr.reshape(e.size, -1)).reshape(st.r.shape)
+        st.pending[e] = 0.0
+
+    def _update(self, st: _State, k: int, meas: Measurements) -> None:
+        s = self.model
+        act, gs_sat, gs_pos = s.epoch(k)
+        Y, M = st.Y, self.M
+        noise = st.range_noise(k)
+        i, j = s.links[act, 0], s.links[act, 1]
+        if act.size:
+            h, u = range_geometry(st.x[i, :3], st.x[j, :3])
+            de = st.e[i, :3] - st.e[j, :3]  # (m, 3, M): the line of sight's replica errors
+            bias, extra = self._second_order(u, h, de)
+            sd = np.sqrt(s.sigma_m**2 + extra)
+            w = 1.0 / sd**2
+            G = w[:, None, None] * u[:, :, None] * u[:, None, :]
+            _add_blocks(Y.diag[:, :3, :3], i, G)
+            _add_blocks(Y.diag[:, :3, :3], j, G)
+            Y.off[act, :3, :3] -= G
+            inn = np.empty((act.size, 1 + M))
+            inn[:, 0] = meas.isl_m[k, act] - h - bias
+            inn[:, 1:] = (sd[:, None] * noise.standard_normal((act.size, M))
+                          - np.einsum("ma,mas->ms", u, de))
+            g = w[:, None, None] * u[:, :, None] * inn[:, None, :]
+            _add_blocks(st.r[:, :3], i, g)
+            _add_blocks(st.r[:, :3], j, -g)
+        if gs_sat.size:
+            h, u = range_geometry(st.x[gs_sat, :3], gs_pos)
+            de = st.e[gs_sat, :3]
+            bias, extra = self._second_order(u, h, de)
+            sd = np.sqrt(s.sigma_gs_m**2 + extra)
+            w = 1.0 / sd**2
+            _add_blocks(Y.diag[:, :3, :3], gs_sat,
+                        w[:, None, None] * u[:, :, None] * u[:, None, :])
+            inn = np.empty((gs_sat.size, 1 + M))
+            inn[:, 0] = meas.gs_m[s.gs_offsets[k]:s.gs_offsets[k + 1]] - h - bias
+            inn[:, 1:] = (sd[:, None] * noise.standard_normal((gs_sat.size, M))
+                          - np.einsum("ma,mas->ms", u, de))
+            _add_blocks(st.r[:, :3], gs_sat, w[:, None, None] * u[:, :, None] * inn[:, None, :])
+        Y.diag = 0.5 * (Y.diag + _t(Y.diag))
+
+    def _second_order(self, u: FloatArray, h: FloatArray, de: FloatArray
+                      ) -> tuple[FloatArray, FloatArray]:
+        """Second-order mean and variance terms of ranges whose line-of-sight error has the
+        replica samples ``de`` (m, 3, M) (:func:`~dyncrb.estimation.neighbourhood.range_second_order`);
+        zeros without ``second_order``."""
+        if not self.second_order:
+            z = np.zeros(h.shape)
+            return z, z
+        from dyncrb.estimation.neighbourhood import range_second_order
+
+        P_d = de @ _t(de) / self.M
+        return range_second_order(u, h, P_d)
+
+    def _relinearise(self, st: _State, k: int, meas: Measurements) -> None:
+        """Rebuild the information and the residuals (estimate and replicas) from every range
+        before epoch ``k`` and the prior, linearised along the current estimates propagated
+        back (one Gauss-Newton step of the Q = 0 batch problem at the current estimate).
+
+        Each satellite back-propagates its own estimate and its copies of its neighbours'
+        (here: the propagation is done once for all), and recomputes its rows from the ranges
+        it stored; the replicas' range noise is regenerated from the per-epoch streams.  The
+        two-body + J2 flow is time-reversible, so the backward flow is the forward flow from
+        ``(r, -v)``: ``x(t_k - tau) = R x'(tau)``, ``Phi = R Phi' R``, ``R = diag(I, -I)``.
+        """
+        from dyncrb.propagation.j2 import propagate_numerical
+
+        s, M, g = self.model, self.M, self.edges
+        n = s.n_sats
+        t = s.t_s
+        tau = t[k] - t[k::-1]  # epochs k, k-1, ..., 0
+        tr = propagate_numerical(st.x[:, :3], -st.x[:, 3:], tau, rtol=self.rtol,
+                                 with_stm=True)
+        assert tr.stm is not None
+        sgn = np.array([1.0, 1, 1, -1, -1, -1])
+        Phi = tr.stm[::-1] * sgn[:, None] * sgn[None, :]  # (k + 1, n, 6, 6), epoch-major
+        rr = tr.r_m[::-1]
+        diag = np.zeros((n, 6, 6))
+        off = np.zeros((g.n_links, 6, 6))
+        r = np.zeros((n, 6, 1 + M))
+        # prior on the states at t_0
+        x_bar0 = np.concatenate([tr.r_m[-1], -tr.v_m_s[-1]], axis=-1)
+        Pinv = np.linalg.inv(st.P0)
+        P0t = _t(Phi[0]) @ Pinv
+        diag += P0t @ Phi[0]
+        r[:, :, 0] = (P0t @ (st.x0 - x_bar0)[:, :, None])[:, :, 0]
+        r[:, :, 1:] = P0t @ (st.e0 - Phi[0] @ st.e)
+        for m in range(k):
+            act, gs_sat, gs_pos = s.epoch(m)
+            noise = st.range_noise(m)
+            if act.size:
+                i, j = s.links[act, 0], s.links[act, 1]
+                h, u = range_geometry(rr[m, i], rr[m, j])
+                Pi, Pj = Phi[m, i, :3], Phi[m, j, :3]
+                bias, extra = self._second_order(u, h, Pi @ st.e[i] - Pj @ st.e[j])
+                A = np.einsum("la,lab->lb", u, Pi)
+                B = np.einsum("la,lab->lb", u, Pj)
+                sd = np.sqrt(s.sigma_m**2 + extra)
+                w = (1.0 / sd**2)[:, None, None]
+                _add_blocks(diag, i, w * A[:, :, None] * A[:, None, :])
+                _add_blocks(diag, j, w * B[:, :, None] * B[:, None, :])
+                off[act] -= w * A[:, :, None] * B[:, None, :]
+                inn = np.empty((act.size, 1 + M))
+                inn[:, 0] = meas.isl_m[m, act] - h - bias
+                inn[:, 1:] = (sd[:, None] * noise.standard_normal((act.size, M))
+                              - np.einsum("lb,lbs->ls", A, st.e[i])
+                              + np.einsum("lb,lbs->ls", B, st.e[j]))
+                _add_blocks(r, i, w * A[:, :, None] * inn[:, None, :])
+                _add_blocks(r, j, -w * B[:, :, None] * inn[:, None, :])
+            if gs_sat.size:
+                h, u = range_geometry(rr[m, gs_sat], gs_pos)
+                Pg = Phi[m, gs_sat, :3]
+                bias, extra = self._second_order(u, h, Pg @ st.e[gs_sat])
+                A = np.einsum("la,lab->lb", u, Pg)
+                sd = np.sqrt(s.sigma_gs_m**2 + extra)
+                w = (1.0 / sd**2)[:, None, None]
+                _add_blocks(diag, gs_sat, w * A[:, :, None] * A[:, None, :])
+                inn = np.empty((gs_sat.size, 1 + M))
+                inn[:, 0] = meas.gs_m[s.gs_offsets[m]:s.gs_offsets[m + 1]] - h - bias
+                inn[:, 1:] = (sd[:, None] * noise.standard_normal((gs_sat.size, M))
+                              - np.einsum("lb,lbs->ls", A, st.e[gs_sat]))
+                _add_blocks(r, gs_sat, w * A[:, :, None] * inn[:, None, :])
+        st.Y.diag = 0.5 * (diag + _t(diag))
+        st.Y.off = off
+        st.r = r
+        st.pending[:] = 0.0
+        st.step[:] = 0.0
+        st.cheb_t = 0
+        st.n_relinearised += 1
+
+    def _apply(self, st: _State, delta: FloatArray) -> None:
+        """Every satellite moves by its ``delta`` (n, 6, 1 + M)."""
+        st.x = st.x + delta[:, :, 0]
+        st.e = st.e + delta[:, :, 1:]
+        st.r = st.r - st.Y.diag @ delta
+        st.pending = st.pending + delta[self.edges.src]
+
+    def _solve(self, st: _State, dmask: np.ndarray) -> None:
+        """The epoch's solver rounds, then every satellite moves."""
+        if self.solver == "jacobi":
+            for _ in range(self.rounds):
+                self._apply(st, self.omega * np.linalg.solve(st.Y.diag, st.r))
+                self._refresh(st, self._deliver(st, dmask))
+            return
+        if self.solver == "chebyshev":
+            # Chebyshev iteration preconditioned by the diagonal blocks (Saad 2003,
+            # Alg. 12.1) on the spectrum [a, 2] of D^-1 Y (Y <= 2 D: every range term
+            # [[G, -G], [-G, G]] <= 2 diag(G, G)).  One polynomial runs over a cycle of
+            # `cycle` epochs (its direction carried and transformed by Phi): every iterate's
+            # error is a scaled Chebyshev polynomial of D^-1 Y, at most 1 in size on [0, 2],
+            # so nothing is amplified, and the degree grows to `cycle` x `rounds`
+            a, b = self.cheb_low, 2.0
+            theta, dl = 0.5 * (b + a), 0.5 * (b - a)
+            sigma = theta / dl
+            Dinv = np.linalg.inv(st.Y.diag)
+            for _ in range(self.rounds):
+                if st.cheb_t % (self.cycle * self.rounds) == 0:
+                    st.cheb_rho = 1.0 / sigma
+                    st.step = Dinv @ st.r / theta
+                else:
+                    rho_new = 1.0 / (2.0 * sigma - st.cheb_rho)
+                    st.step = (rho_new * st.cheb_rho * st.step
+                               + (2.0 * rho_new / dl) * (Dinv @ st.r))
+                    st.cheb_rho = rho_new
+                st.cheb_t += 1
+                self._apply(st, st.step)
+                self._refresh(st, self._deliver(st, dmask))
+            return
+        Y = st.Y
+        if self.loading:
+            Y = BlockSparse(Y.edges, (1.0 + self.loading) * Y.diag, Y.off)
+        st.bp.reset_information()
+        for _ in range(self.rounds):
+            st.bp.round(Y, st.r, self._deliver(st, dmask))
+        self._apply(st, st.bp.means(Y, st.r))
+
+    def _deliver(self, st: _State, dmask: np.ndarray) -> np.ndarray:
+        if not self.p_loss:
+            return dmask
+        return dmask & (st.rng_loss.random(dmask.size) >= self.p_loss)
+
+    def run(self, x0: FloatArray, P0: FloatArray, meas: Measurements, *,
+            truth: FloatArray | None = None, rng: np.random.Generator | None = None,
+            progress: Callable[[int, int], None] | None = None,
+            keep_covariance: bool = False) -> FilterRecord:
+        """Filter all epochs.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n_sats, 6)
+            Initial estimates [m, m/s] at ``t_s[0]``.
+        P0 : ndarray, shape (n_sats, 6, 6) or (6, 6)
+            Their covariance (independent satellites).
+        meas : Measurements
+        truth : ndarray, shape (n_t, n_sats, 6), optional
+            True states, for the error statistics only.
+        rng : numpy Generator, optional
+            The replicas' and the losses' random stream (default: seeded with 0).
+        progress : callable, optional
+            ``progress(done, total)`` after each epoch.
+        keep_covariance : bool
+            Keep the (block-diagonal) replica covariances in :attr:`FilterRecord.cov`.
+        """
+        s = self.model
+        x, P = check_run_inputs(s, x0, P0, meas, truth)
+        rng = np.random.default_rng(0) if rng is None else rng
+        st = _State(self, x, P, rng)
+        g = self.edges
+        t = s.t_s
+        relin = set(self.relinearisation_epochs())
+        rec = Recorder(t, s.n_sats, truth, keep_covariance=keep_covariance)
+        for k in range(s.n_times):
+            if k:
+                self._predict(st, float(t[k] - t[k - 1]))
+            dmask = g.active(s.link_active[k])
+            self._refresh(st, dmask)
+            if k in relin:
+                self._relinearise(st, k, meas)
+            self._update(st, k, meas)
+            self._solve(st, dmask)
+            rec.record(k, st.x, st.covariances())
+            if progress is not None:
+                progress(k + 1, s.n_times)
+        return rec.result(s.n_sats)
+
+
+class _State:
+    """What the satellites hold, stacked: estimates ``x`` (n, 6), replicas ``e`` (n, 6, M),
+    the information ``Y``, residuals ``r`` (n, 6, 1 + M), pending moves per directed edge
+    ``pending`` (2E, 6, 1 + M), the Chebyshev step and the GBP messages."""
+
+    def __init__(self, f: DistributedFilter, x: FloatArray, P0: FloatArray,
+                 rng: np.random.Generator) -> None:
+        n, M, g = x.shape[0], f.M, f.edges
+        # independent streams: replicas' initial errors and process noise, losses, and the
+        # replicas' range noise of each epoch (regenerable, for relinearisation)
+        self.rng = np.random.default_rng(rng.integers(2**63))
+        self.rng_loss = np.random.default_rng(rng.integers(2**63))
+        self.noise_key = int(rng.integers(2**63))
+        self.x = x.copy()
+        self.e = np.linalg.cholesky(P0) @ self.rng.standard_normal((n, 6, M))
+        self.e0, self.x0, self.P0 = self.e.copy(), x.copy(), P0
+        self.Y = BlockSparse(g, np.linalg.inv(P0), np.zeros((g.n_links, 6, 6)))
+        self.r = np.zeros((n, 6, 1 + M))
+        self.pending = np.zeros((2 * g.n_links, 6, 1 + M))
+        self.step = np.zeros((n, 6, 1 + M))  # the Chebyshev iteration's last step
+        self.cheb_t, self.cheb_rho = 0, 0.0
+        self.n_relinearised = 0
+        self.bp = GaussianBP(g, 6, 1 + M) if f.solver == "gbp" else None
+        self.M = M
+
+    def range_noise(self, k: int) -> np.random.Generator:
+        """The replicas' range-noise stream of epoch ``k`` (links first, then stations)."""
+        return np.random.default_rng(np.random.SeedSequence(self.noise_key, spawn_key=(k,)))
+
+    def covariances(self) -> FloatArray:
+        """Replica covariances (n, 6, 6): ``(1/M) sum_s e_s e_s^T``."""
+        P = self.e @ _t(self.e) / self.M
+        return 0.5 * (P + _t(P))
+
+
+__all__ = [
+    "DEFAULT_RELINEARISE_S",
+    "DEFAULT_REPLICAS",
+    "DEFAULT_ROUNDS",
+    "SOLVERS",
+    "DistributedFilter",
+    "bytes_per_link_epoch",
+    "relinearisation_epochs",
+]

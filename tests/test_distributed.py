@@ -1,0 +1,184 @@
+"""The distributed information filter (dyncrb.estimation.distributed) on the small test shell
+(Walker 36/6/1 at 2000 km, 20 s steps)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dyncrb._validation import ParameterError
+from dyncrb.bounds.pcrb import white_acceleration_q
+from dyncrb.cli import main
+from dyncrb.estimation.distributed import (
+    DistributedFilter,
+    _State,
+    bytes_per_link_epoch,
+    relinearisation_epochs,
+)
+from dyncrb.estimation.ekf import JointEKF
+from dyncrb.montecarlo import MonteCarloConfig, build_problem
+from dyncrb.montecarlo.problem import trial_truth_and_measurements
+from dyncrb.scenario import load_scenario
+
+_PROBLEMS: dict = {}
+
+
+@pytest.fixture(scope="module")
+def scenario_path(tmp_path_factory, scenario_text, small_shell):
+    path = tmp_path_factory.mktemp("distributed") / "scenario.toml"
+    path.write_text(scenario_text(*small_shell(400.0)), encoding="utf-8")
+    return path
+
+
+def _problem(path, *, prior_m: float = 10.0, q: float = 0.0, trial: int = 0):
+    key = (str(path), prior_m, q)
+    if key not in _PROBLEMS:
+        cfg = MonteCarloConfig(scenario=load_scenario(path), estimator="distributed",
+                               trials=3, seed=2, q_m2_s3=q, prior_sigma_m=prior_m,
+                               prior_sigma_m_s=prior_m / 1000.0, t_converged_s=100.0)
+        _PROBLEMS[key] = build_problem(cfg)
+    pb = _PROBLEMS[key]
+    return (pb, *trial_truth_and_measurements(pb, trial))
+
+
+def test_with_enough_rounds_it_is_the_centralised_filter(scenario_path):
+    pb, truth, meas, x0 = _problem(scenario_path)
+    exact = {"solver": "gbp", "loading": 0.0, "rounds": 300, "second_order": False,
+                 "relinearise_s": None}
+    rec = DistributedFilter(pb.model, replicas=16, **exact).run(
+        x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(0))
+    ekf = JointEKF(pb.model).run(x0, pb.P0, meas, truth=truth)
+    err = np.sqrt(ekf.pos_err2.mean())
+    diff = np.abs(rec.x[..., :3] - ekf.x[..., :3]).max()
+    assert diff < 1e-6 * 1e3  # mm, against errors of metres
+    assert diff < 1e-3 * err
+    # and with the default 10 rounds it is not (the test could fail)
+    rec10 = DistributedFilter(pb.model, replicas=16, **{**exact, "rounds": 10}).run(
+        x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(0))
+    assert np.abs(rec10.x[..., :3] - ekf.x[..., :3]).max() > 100 * diff
+
+
+def test_replica_covariances_estimate_the_centralised_covariances(scenario_path):
+    pb, truth, meas, x0 = _problem(scenario_path)
+    M, n_t = 1024, 6
+    model = pb.model.subset(epochs=np.arange(n_t))
+    f = DistributedFilter(model, replicas=M, solver="gbp", loading=0.0, rounds=150,
+                          second_order=False, relinearise_s=None)
+    rec = f.run(x0, pb.P0, _first(meas, model), truth=truth[:n_t],
+                rng=np.random.default_rng(1))
+    ekf = JointEKF(model).run(x0, pb.P0, _first(meas, model), truth=truth[:n_t],
+                              keep_covariance=True)
+    n = model.n_sats
+    idx = np.arange(n)
+    for k in (0, n_t - 1):
+        Pe = ekf.cov[k].reshape(n, 6, n, 6)[idx, :, idx, :]
+        ratio = rec.trace_pos[k] / np.trace(Pe[:, :3, :3], axis1=1, axis2=2)
+        # a trace of M samples of 3 positions: relative sd at most sqrt(2 / M) = 0.044
+        assert np.abs(ratio - 1.0).max() < 5 * np.sqrt(2.0 / M)
+        assert abs(ratio.mean() - 1.0) < 5 * np.sqrt(2.0 / M) / np.sqrt(n) + 0.01
+
+
+def _first(meas, model):
+    """The ranges of a model's first epochs (a subset by epochs keeps the first ones)."""
+    from dyncrb.measurement.model import Measurements
+
+    k = model.n_times
+    return Measurements(isl_m=meas.isl_m[:k], gs_m=meas.gs_m[:model.gs_offsets[-1]])
+
+
+def test_relinearisation_changes_little_where_the_linearisation_was_good(scenario_path):
+    pb, truth, meas, x0 = _problem(scenario_path, prior_m=1.0)
+    kw = {"solver": "gbp", "loading": 0.0, "rounds": 200, "replicas": 16, "second_order": False}
+    a = DistributedFilter(pb.model, relinearise_s=None, **kw)
+    b = DistributedFilter(pb.model, relinearise_s=100.0, **kw)
+    assert b.relinearisation_epochs() == [5, 10]  # t = 100, 200 s of 0 ... 380 s
+    ra = a.run(x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(2))
+    rb = b.run(x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(2))
+    err = np.sqrt(ra.pos_err2[-1].mean())
+    d = np.abs(ra.x[-1, :, :3] - rb.x[-1, :, :3]).max()
+    assert 0.0 < d < 1e-3 * err
+    np.testing.assert_allclose(rb.trace_pos[-1], ra.trace_pos[-1], rtol=0.05)
+
+
+@pytest.fixture(scope="module")
+def long_path(tmp_path_factory, scenario_text, small_shell):
+    path = tmp_path_factory.mktemp("distributed_long") / "scenario.toml"
+    path.write_text(scenario_text(*small_shell(3000.0)), encoding="utf-8")
+    return path
+
+
+def test_relinearisation_recovers_from_a_kilometre_prior(long_path):
+    # from a 1 km prior the Q = 0 filter keeps its early linearisation errors for ever unless
+    # it relinearises (on Walker 12 x 10 they left it 1.2-1.4 times the centralised error)
+    pb, truth, meas, x0 = _problem(long_path, prior_m=1000.0)
+    ekf = JointEKF(pb.model).run(x0, pb.P0, meas, truth=truth)
+    tail = slice(-20, None)
+    rms = lambda r: np.sqrt(r.pos_err2[tail].mean())
+    anees = lambda r: float(np.mean(r.nees_pos[tail])) / r.dof_pos
+    f = DistributedFilter(pb.model, replicas=64)
+    assert f.relinearisation_epochs() == [13, 25, 50, 100]  # 250 ... 2000 s at 20 s steps
+    rec = f.run(x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(3))
+    # measured: 1.035 times the centralised filter's RMSE over the last 20 epochs (1.07
+    # without relinearisation), position ANEES 1.14 (1.26 without)
+    assert rms(rec) < 1.1 * rms(ekf)
+    assert 0.7 < anees(rec) < 1.3
+
+
+def test_process_noise_grows_each_marginal_by_exactly_q(scenario_path):
+    pb, _truth, _meas, x0 = _problem(scenario_path, q=1e-6)
+    f = DistributedFilter(pb.model, q_m2_s3=1e-6, replicas=64)
+    st = _State(f, x0, np.broadcast_to(pb.P0, (pb.model.n_sats, 6, 6)).copy(),
+                np.random.default_rng(4))
+    P = st.covariances()
+    st.Y.diag = np.linalg.inv(P)  # isolated satellites whose information is their replicas'
+    st.Y.off[:] = 0.0
+    Q = white_acceleration_q(20.0, 1e-6)
+    f._process_noise(st, Q)
+    np.testing.assert_allclose(st.Y.diag, np.linalg.inv(P + Q), rtol=1e-9,
+                               atol=1e-12 * np.abs(st.Y.diag).max())
+
+
+def test_messages_lost_change_the_run_reproducibly(scenario_path):
+    pb, truth, meas, x0 = _problem(scenario_path, prior_m=1000.0)
+    run = lambda p, seed: DistributedFilter(pb.model, replicas=16,
+                                            message_loss=p).run(
+        x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(seed))
+    a, b, c = run(0.1, 5), run(0.1, 5), run(0.0, 5)
+    assert a.x.tobytes() == b.x.tobytes()
+    assert not np.array_equal(a.x, c.x)
+    assert np.all(np.isfinite(a.nees_pos))
+
+
+def test_schedule_and_message_sizes():
+    t = np.arange(0.0, 5730.0, 10.0)
+    assert relinearisation_epochs(t, 250.0) == [25, 50, 100, 200, 400]
+    assert relinearisation_epochs(t, None) == []
+    cheb = bytes_per_link_epoch(10, "chebyshev", 128)
+    # each direction: the range exchange and 10 rounds of 6 x 129 float64
+    assert cheb["range_exchange"] == 2 * 6 * 129 * 8
+    assert cheb["solver"] == 2 * 10 * 6 * 129 * 8
+    assert cheb["total"] == 2 * 11 * 6 * 129 * 8 == 136_224
+    assert cheb["estimate_only_total"] == 2 * 11 * 6 * 8
+    gbp = bytes_per_link_epoch(10, "gbp", 128)
+    assert gbp["solver"] == 2 * 10 * (21 + 6 * 129) * 8
+
+
+@pytest.mark.parametrize(("kw", "expected"), [
+    ({"rounds": 0}, "rounds = 0"),
+    ({"solver": "cg"}, "solver = 'cg' is not one of chebyshev, jacobi, gbp"),
+    ({"replicas": 4}, "replicas = 4"),
+    ({"message_loss": 1.0}, "message_loss = 1"),
+])
+def test_bad_settings_are_refused(scenario_path, kw, expected):
+    pb, *_ = _problem(scenario_path)
+    with pytest.raises(ParameterError, match=expected.replace("(", r"\(")):
+        DistributedFilter(pb.model, **kw)
+
+
+def test_cli_refuses_bad_rounds_in_one_line(scenario_path, tmp_path, capsys):
+    assert main(["montecarlo", "--estimator", "distributed", "--trials", "1", "--out",
+                 str(tmp_path / "mc"), "--scenario", str(scenario_path), "--rounds", "0",
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "rounds = 0" in err[0]

@@ -11,7 +11,7 @@ from threadpoolctl import threadpool_limits
 
 from dyncrb._validation import ParameterError
 from dyncrb.montecarlo import MonteCarloConfig, bound_names, compute_bounds, matching_bound
-from dyncrb.montecarlo.estimators import REGISTRY, TRIAL_ARRAYS
+from dyncrb.montecarlo.estimators import OPTIONAL_TRIAL_ARRAYS, REGISTRY, TRIAL_ARRAYS
 from dyncrb.montecarlo.problem import (
     ESTIMATORS,
     NEIGHBOURS,
@@ -89,7 +89,8 @@ def test_record_shapes(case):
     assert np.all(rec.nees > 0)
     assert np.all(rec.nees_pos > 0)
     res = run_trial(cfg, 1, pb)
-    assert set(res) == {"trial", *TRIAL_ARRAYS, "dof", "dof_pos", "wall_s"}
+    assert set(res) == {"trial", *TRIAL_ARRAYS, *OPTIONAL_TRIAL_ARRAYS, "dof", "dof_pos",
+                        "wall_s"}
     assert res["pos_err2"].dtype == res["trace_pos"].dtype == np.float32
     np.testing.assert_array_equal(res["pos_err2"], rec.pos_err2.astype(np.float32))
     np.testing.assert_array_equal(res["nees"], rec.nees)
@@ -129,6 +130,11 @@ def test_nees_is_that_of_the_recorded_error_and_covariance(case):
         ep = e[pos]
         np.testing.assert_allclose(kept.nees_pos[k], ep @ np.linalg.solve(P[np.ix_(pos, pos)],
                                                                           ep), rtol=1e-5)
+        # the largest satellite's own position NEES
+        own = [ep[3 * i:3 * i + 3] @ np.linalg.solve(P[np.ix_(pos[3 * i:3 * i + 3],
+                                                               pos[3 * i:3 * i + 3])],
+                                                      ep[3 * i:3 * i + 3]) for i in range(n)]
+        np.testing.assert_allclose(kept.nees_pos_max[k], max(own), rtol=1e-5)
 
 
 def test_matching_bound_exists_and_has_the_records_shape(case):

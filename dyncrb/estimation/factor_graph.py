@@ -59,6 +59,12 @@ def _error_arrays(X: FloatArray, truth: FloatArray | None
     return pos_err2, np.full(n_t, np.nan), np.full(n_t, np.nan), E
 
 
+def _max_satellite_nees(e_pos: FloatArray, P_pos: FloatArray) -> float:
+    """The largest ``e_i^T P_i^-1 e_i`` over satellites: errors (n, 3), own blocks (n, 3, 3)."""
+    return float(np.max(np.einsum("na,na->n", e_pos,
+                                  np.linalg.solve(P_pos, e_pos[..., None])[..., 0])))
+
+
 def _unit(m: int) -> Any:
     return gtsam.noiseModel.Unit.Create(m)
 
@@ -221,8 +227,10 @@ def batch_smoother_q0(model: RangeModel, x0: FloatArray, P0: FloatArray,
     Pd = P4[idx, :, idx, :]
     blocks = Phi @ Pd[None] @ np.swapaxes(Phi, -1, -2)  # (n_t, n, 6, 6)
     pos_err2, nees, nees_pos, E = _error_arrays(X, truth)
+    nees_max = np.full(n_t, np.nan)
     if E is not None:
         for k in range(n_t):
+            nees_max[k] = _max_satellite_nees(E[k, :, :3], blocks[k, :, :3, :3])
             y = np.linalg.solve(Phi[k], E[k][..., None])[..., 0].ravel()  # Phi^-1 e
             nees[k] = float(y @ Lam @ y)
             Bp = np.einsum("iab,ibjc->iajc", Phi[k, :, :3, :], P4)
@@ -236,7 +244,8 @@ def batch_smoother_q0(model: RangeModel, x0: FloatArray, P0: FloatArray,
         cov = Phi_d @ P_init @ np.swapaxes(Phi_d, -1, -2)
     return FilterRecord(t_s=model.t_s, x=X, pos_err2=pos_err2,
                         trace_pos=np.trace(blocks[..., :3, :3], axis1=-2, axis2=-1),
-                        nees=nees, nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n, cov=cov)
+                        nees=nees, nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n, cov=cov,
+                        nees_pos_max=nees_max)
 
 
 class _SpaceTimeProblem(_BatchProblem):
@@ -335,13 +344,16 @@ def batch_smoother_spacetime(model: RangeModel, x0: FloatArray, P0: FloatArray,
     G = np.linalg.cholesky(white_acceleration_q(pb.dt, q_m2_s3))
     idx = np.arange(n)
     cov = np.empty((n_t, 6 * n, 6 * n)) if keep_covariance else None
+    nees_max = np.full(n_t, np.nan)
 
     def on_epoch(k: int, Js: FloatArray, P_pos: FloatArray) -> None:
-        trace_pos[k] = np.trace(P_pos.reshape(n, 3, n, 3)[idx, :, idx, :], axis1=-2, axis2=-1)
+        own = P_pos.reshape(n, 3, n, 3)[idx, :, idx, :]
+        trace_pos[k] = np.trace(own, axis1=-2, axis2=-1)
         if cov is not None:
             cov[k] = np.linalg.inv(Js)
         if E is None:
             return
+        nees_max[k] = _max_satellite_nees(E[k, :, :3], own)
         ef = E[k].ravel()
         nees[k] = float(ef @ Js @ ef)
         ep = E[k, :, :3].ravel()
@@ -351,7 +363,8 @@ def batch_smoother_spacetime(model: RangeModel, x0: FloatArray, P0: FloatArray,
     smoothed_information_pass(model, X[..., :3], Phi, on_epoch, G_sat=G,
                               J0_diag=np.broadcast_to(np.linalg.inv(P0), (n, 6, 6)))
     return FilterRecord(t_s=model.t_s, x=X, pos_err2=pos_err2, trace_pos=trace_pos, nees=nees,
-                        nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n, cov=cov)
+                        nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n, cov=cov,
+                        nees_pos_max=nees_max)
 
 
 def _range_error(z: float, station: np.ndarray | None = None) -> Any:
@@ -443,13 +456,15 @@ def incremental_smoother(model: RangeModel, x0: FloatArray, P0: FloatArray,
         X[k] = x
         Pb[k] = np.array([smoother.marginalCovariance(k * n + i) for i in range(n)])
     pos_err2, nees, nees_pos, E = _error_arrays(X, truth)
+    nees_max = np.full(X.shape[0], np.nan)
     if E is not None:
         full, pos = nees_blocks(E, Pb)
-        nees, nees_pos = full.sum(axis=1), pos.sum(axis=1)
+        nees, nees_pos, nees_max = full.sum(axis=1), pos.sum(axis=1), pos.max(axis=1)
     return FilterRecord(t_s=s.t_s, x=X, pos_err2=pos_err2,
                         trace_pos=np.trace(Pb[..., :3, :3], axis1=-2, axis2=-1), nees=nees,
                         nees_pos=nees_pos, dof=6 * n, dof_pos=3 * n,
-                        cov=block_diagonal(Pb) if keep_covariance else None)
+                        cov=block_diagonal(Pb) if keep_covariance else None,
+                        nees_pos_max=nees_max)
 
 
 def run_smoother(kind: str, model: RangeModel, x0: FloatArray, P0: FloatArray,

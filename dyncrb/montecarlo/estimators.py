@@ -44,6 +44,8 @@ if TYPE_CHECKING:
 
 # the per-epoch arrays of a record that the harness stores per trial
 TRIAL_ARRAYS = ("pos_err2", "trace_pos", "nees", "nees_pos")
+# stored too, but optional when a trial file is read (files of earlier versions lack it)
+OPTIONAL_TRIAL_ARRAYS = ("nees_pos_max",)
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +67,10 @@ class FilterRecord:
         and of the positions only (``dof_pos``), see the module docstring (NaN without truth).
     dof, dof_pos : int
         ``6 n_sats`` and ``3 n_sats``.
+    nees_pos_max : ndarray, shape (n_t,)
+        The largest per-satellite position NEES of the epoch, ``e_i^T (P_ii)_pos^-1 e_i``
+        with each satellite's own covariance block (3 degrees of freedom; NaN without
+        truth).
     cov : ndarray, shape (n_t, 6 n_sats, 6 n_sats), optional
         The covariance the NEES uses [m^2, m^2/s, m^2/s^2], satellite-major; only for runs
         with ``keep_covariance=True``.
@@ -79,13 +85,17 @@ class FilterRecord:
     dof: int
     dof_pos: int
     cov: FloatArray | None = None
+    nees_pos_max: FloatArray | None = None
 
     def trial_arrays(self) -> dict[str, Any]:
         """The arrays the harness stores per trial (errors and traces as float32)."""
-        return {"pos_err2": self.pos_err2.astype(np.float32),
-                "trace_pos": self.trace_pos.astype(np.float32),
-                "nees": self.nees, "nees_pos": self.nees_pos,
-                "dof": self.dof, "dof_pos": self.dof_pos}
+        out = {"pos_err2": self.pos_err2.astype(np.float32),
+               "trace_pos": self.trace_pos.astype(np.float32),
+               "nees": self.nees, "nees_pos": self.nees_pos,
+               "dof": self.dof, "dof_pos": self.dof_pos}
+        out["nees_pos_max"] = (np.full(self.t_s.size, np.nan) if self.nees_pos_max is None
+                               else self.nees_pos_max)
+        return out
 
 
 def nees_blocks(e: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -142,6 +152,7 @@ class Recorder:
         self.trace_pos = np.empty((n_t, n))
         self.nees = np.full(n_t, np.nan)
         self.nees_pos = np.full(n_t, np.nan)
+        self.nees_pos_max = np.full(n_t, np.nan)
         self.cov = np.empty((n_t, 6 * n, 6 * n)) if keep_covariance else None
 
     def record(self, k: int, x: FloatArray, P_blocks: FloatArray,
@@ -158,8 +169,9 @@ class Recorder:
             return
         e = x - self.truth[k]
         self.pos_err2[k] = np.sum(e[:, :3] ** 2, axis=-1)
+        full, pos = nees_blocks(e, P_blocks)
+        self.nees_pos_max[k] = float(pos.max())
         if joint_nees is None:
-            full, pos = nees_blocks(e, P_blocks)
             self.nees[k], self.nees_pos[k] = float(full.sum()), float(pos.sum())
         else:
             self.nees[k], self.nees_pos[k] = joint_nees(e)
@@ -168,7 +180,8 @@ class Recorder:
         """The filled record of ``n`` satellites."""
         return FilterRecord(t_s=self.t_s, x=self.x, pos_err2=self.pos_err2,
                             trace_pos=self.trace_pos, nees=self.nees, nees_pos=self.nees_pos,
-                            dof=6 * n, dof_pos=3 * n, cov=self.cov)
+                            dof=6 * n, dof_pos=3 * n, cov=self.cov,
+                            nees_pos_max=self.nees_pos_max)
 
 
 def check_run_inputs(model: RangeModel, x0: FloatArray, P0: FloatArray,
@@ -397,6 +410,7 @@ register(EstimatorEntry(
 
 
 __all__ = [
+    "OPTIONAL_TRIAL_ARRAYS",
     "REGISTRY",
     "TRIAL_ARRAYS",
     "EstimatorEntry",

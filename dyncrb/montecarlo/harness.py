@@ -31,7 +31,7 @@ import numpy as np
 from dyncrb._progress import note
 from dyncrb._validation import ParameterError, check_int
 from dyncrb.montecarlo.bounds import compute_bounds
-from dyncrb.montecarlo.estimators import TRIAL_ARRAYS, get_estimator
+from dyncrb.montecarlo.estimators import OPTIONAL_TRIAL_ARRAYS, TRIAL_ARRAYS, get_estimator
 from dyncrb.montecarlo.metrics import summarise
 from dyncrb.montecarlo.problem import MonteCarloConfig, cached_problem, run_trial
 
@@ -55,7 +55,7 @@ def _atomic_savez(path: Path, **arrays: Any) -> None:
 def _save_trial(out_dir: Path, fingerprint: str, res: dict[str, Any]) -> None:
     _atomic_savez(trial_path(out_dir, int(res["trial"])), fingerprint=np.str_(fingerprint),
                   dof=res["dof"], dof_pos=res["dof_pos"], wall_s=res["wall_s"],
-                  **{k: res[k] for k in _ARRAYS})
+                  **{k: res[k] for k in (*_ARRAYS, *OPTIONAL_TRIAL_ARRAYS) if k in res})
 
 
 def _load_trial(path: Path, fingerprint: str) -> dict[str, Any] | None:
@@ -63,7 +63,9 @@ def _load_trial(path: Path, fingerprint: str) -> dict[str, Any] | None:
         with np.load(path) as f:
             if str(f["fingerprint"]) != fingerprint:
                 return None
-            return {k: f[k] for k in (*_ARRAYS, "dof", "dof_pos", "wall_s")}
+            out = {k: f[k] for k in (*_ARRAYS, "dof", "dof_pos", "wall_s")}
+            out.update({k: f[k] for k in OPTIONAL_TRIAL_ARRAYS if k in f.files})
+            return out
     except (OSError, KeyError, ValueError, EOFError):
         return None  # unreadable (e.g. a file from another version): recompute
 
@@ -208,8 +210,9 @@ def run_montecarlo(
     try:
         for res in _iter_results(config, todo, workers, scheduler):
             _save_trial(out, fp, res)
-            done[int(res["trial"])] = {k: res[k] for k in (*_ARRAYS, "dof", "dof_pos",
-                                                           "wall_s")}
+            done[int(res["trial"])] = {k: res[k] for k in (*_ARRAYS, *OPTIONAL_TRIAL_ARRAYS,
+                                                           "dof", "dof_pos", "wall_s")
+                                       if k in res}
             if bar is not None:
                 bar.update(1)
     except KeyboardInterrupt:
@@ -226,6 +229,10 @@ def run_montecarlo(
                         int(done[order[0]]["dof"]), int(done[order[0]]["dof_pos"]), bounds,
                         names[0], t_converged_s=config.t_converged_s,
                         t_nees_s=config.nees_from_s, trace_pos=stack["trace_pos"])
+    if all("nees_pos_max" in done[i] for i in order):
+        summary["nees_pos_sat_max"] = _largest_satellite_nees(
+            config.scenario.t_s, np.stack([done[i]["nees_pos_max"] for i in order]),
+            int(stack["pos_err2"].shape[2]), config.nees_from_s)
     summary["estimator"] = config.estimator
     entry = get_estimator(config.estimator)
     reads = entry.options
@@ -247,6 +254,24 @@ def run_montecarlo(
 
         plot_montecarlo(summary, out / "rmse_vs_bound.png")
     return summary
+
+
+def _largest_satellite_nees(t_s: np.ndarray, nees_max: np.ndarray, n_sats: int,
+                            t_from_s: float) -> dict[str, Any]:
+    """The largest per-satellite position NEES over the ANEES window, with what chi-square(3)
+    allows at 1e-3 for the number of satellite-epochs (``P(max of N) > x = 1e-3``), of one
+    trial and of all trials."""
+    from scipy.stats import chi2
+
+    w = np.asarray(t_s) >= t_from_s
+    m = nees_max[:, w]
+    per_trial = int(w.sum()) * n_sats
+    return {"window_max": float(np.nanmax(m)) if np.isfinite(m).any() else None,
+            "window_max_per_trial": np.nanmax(m, axis=1).tolist(),
+            "satellite_epochs_per_trial": per_trial,
+            "chi2_3_threshold_1e-3_per_trial": float(chi2.isf(1e-3 / per_trial, 3)),
+            "chi2_3_threshold_1e-3_all_trials": float(chi2.isf(1e-3 / (per_trial * m.shape[0]),
+                                                               3))}
 
 
 __all__ = ["bound_names", "run_montecarlo", "trial_path"]

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dyncrb._validation import ParameterError
 from dyncrb.estimation import distributed as D
 from dyncrb.estimation.ekf import JointEKF
 from dyncrb.estimation.message_passing import gbp_solve
@@ -72,7 +73,13 @@ def main() -> None:
                 count[0] += 1
             f._solve = keep
         t0 = time.perf_counter()
-        rec = f.run(x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(1))
+        try:
+            rec = f.run(x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(1))
+        except (ParameterError, np.linalg.LinAlgError) as exc:  # a diverged run
+            rows.append({"variant": name, "diverged": str(exc),
+                         "s": time.perf_counter() - t0})
+            print(f"{name:34s} diverged: {exc}", flush=True)
+            continue
         rmse, anees = _window(rec, t)
         rows.append({"variant": name, "rmse_window_m": rmse, "ratio_to_ekf": rmse / ekf_rmse,
                      "anees_pos": anees, "s": time.perf_counter() - t0})

@@ -143,7 +143,7 @@ class GaussianBP:
     """Synchronous Gaussian belief propagation on a :class:`BlockSparse` system.
 
     The messages persist between calls (warm starts): :meth:`transform` re-expresses them in
-    new coordinates of their receivers, :meth:`shift` after a receiver moves its origin.
+    new coordinates of their receivers.
 
     Parameters
     ----------
@@ -208,11 +208,6 @@ class GaussianBP:
         Ti = T_inv[self.edges.dst]
         self.Lm = _t(Ti) @ self.Lm @ Ti
         self.Em = _t(Ti) @ self.Em
-
-    def shift(self, delta: FloatArray) -> None:
-        """The receivers moved their origins by ``delta`` (n, d, C):
-        ``eta_{k->i} <- eta_{k->i} - Lambda_{k->i} delta_i``."""
-        self.Em = self.Em - self.Lm @ delta[self.edges.dst]
 
     def reset_information(self) -> None:
         """Zero the information messages (keep the precisions)."""

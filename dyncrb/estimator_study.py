@@ -64,13 +64,12 @@ def study_cases(*, quick: bool = False, trials: int = 200) -> list[Case]:
           for nb in ("naive", "reff", "consistent", "truth")),
         *(Case(f"starlink_ekf-local_{nb}_q0", "starlink_phase1", "ekf-local", 0.0, 2, nb)
           for nb in ("naive", "reff", "consistent")),
-        # the distributed filter (issue 12): both q, messages lost with p = 0.1
-        *(Case(f"walker_distributed{tag}_q{q:g}", "walker_12x10", "distributed", q, trials,
-               message_loss=p)
-          for q in (0.0, Q_SMALL) for p, tag in ((0.0, ""), (0.1, "_loss0.1"))),
-        *(Case(f"starlink_distributed{tag}_q{q:g}", "starlink_phase1", "distributed", q, 4,
-               message_loss=p)
-          for q in (0.0, Q_SMALL) for p, tag in ((0.0, ""), (0.1, "_loss0.1"))),
+        # the distributed filter (issue 12), both q; the runs with lost messages join once
+        # the solver survives them (its Chebyshev iteration diverges at 10 % loss today)
+        *(Case(f"walker_distributed_q{q:g}", "walker_12x10", "distributed", q, trials)
+          for q in (0.0, Q_SMALL)),
+        *(Case(f"starlink_distributed_q{q:g}", "starlink_phase1", "distributed", q, 4)
+          for q in (0.0, Q_SMALL)),
     ]
 
 

@@ -550,7 +550,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _dispatch(args: argparse.Namespace) -> int:
-    """Run the command; user errors become one line and exit code 2."""
+    """Run the command; user errors become one line and exit code 2 (a diverged estimator:
+    one line and exit code 1)."""
+    from dyncrb.montecarlo.estimators import EstimatorDiverged
+
     try:
         if args.command == "paper":
             return _cmd_paper(args)
@@ -563,6 +566,9 @@ def _dispatch(args: argparse.Namespace) -> int:
         # one line, even when the message quotes a multi-line one (e.g. astropy's)
         print(f"dyncrb: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
+    except EstimatorDiverged as exc:  # the estimator failed, not the input
+        print(f"dyncrb: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("dyncrb: interrupted (finished files are complete; partial ones end in "
               ".partial)", file=sys.stderr)

@@ -17,6 +17,7 @@ from dyncrb.estimation.distributed import (
 )
 from dyncrb.estimation.ekf import JointEKF
 from dyncrb.montecarlo import MonteCarloConfig, build_problem
+from dyncrb.montecarlo.estimators import EstimatorDiverged
 from dyncrb.montecarlo.problem import trial_truth_and_measurements
 from dyncrb.scenario import load_scenario
 
@@ -138,15 +139,45 @@ def test_process_noise_grows_each_marginal_by_exactly_q(scenario_path):
                                atol=1e-12 * np.abs(st.Y.diag).max())
 
 
-def test_messages_lost_change_the_run_reproducibly(scenario_path):
+def test_lost_messages_make_the_chebyshev_solver_diverge_reproducibly(scenario_path):
+    # the known limitation (docs/distributed.md): with 10 % of the solver messages lost the
+    # default solver diverges within a few epochs; the filter says so, the same way each time
     pb, truth, meas, x0 = _problem(scenario_path, prior_m=1000.0)
-    run = lambda p, seed: DistributedFilter(pb.model, replicas=16,
-                                            message_loss=p).run(
-        x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(seed))
-    a, b, c = run(0.1, 5), run(0.1, 5), run(0.0, 5)
-    assert a.x.tobytes() == b.x.tobytes()
-    assert not np.array_equal(a.x, c.x)
-    assert np.all(np.isfinite(a.nees_pos))
+
+    def run(p):
+        return DistributedFilter(pb.model, replicas=16, message_loss=p).run(
+            x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(5))
+
+    msgs = []
+    for _ in range(2):
+        with pytest.raises(EstimatorDiverged) as exc:
+            run(0.1)
+        msgs.append(str(exc.value))
+    assert msgs[0] == msgs[1]
+    assert "message_loss 0.1" in msgs[0]
+    assert np.all(np.isfinite(run(0.0).nees_pos))
+    # Jacobi survives the same losses (slowly)
+    rec = DistributedFilter(pb.model, replicas=16, message_loss=0.1, solver="jacobi").run(
+        x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(5))
+    assert np.all(np.isfinite(rec.nees_pos))
+
+
+def test_a_diverged_run_says_so_in_one_line(scenario_path, tmp_path, capsys, monkeypatch):
+    # a solver step that throws every satellite 5000 km out stands for a diverging iteration
+    def wild(self, st, dmask):
+        st.x = st.x.copy()
+        st.x[:, :3] *= 1.0 + 5e6 / np.linalg.norm(st.x[:, :3], axis=1, keepdims=True)
+    monkeypatch.setattr(DistributedFilter, "_solve", wild)
+    pb, truth, meas, x0 = _problem(scenario_path)
+    with pytest.raises(EstimatorDiverged, match="diverged at epoch 0"):
+        DistributedFilter(pb.model, replicas=8).run(x0, pb.P0, meas, truth=truth)
+    assert main(["montecarlo", "--estimator", "distributed", "--trials", "1", "--workers", "1",
+                 "--out", str(tmp_path / "mc"), "--scenario", str(scenario_path),
+                 "--t-converged-s", "100", "--quiet", "--no-figures"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "distributed filter diverged at epoch 0" in err[0]
+    assert "message_loss 0" in err[0]
 
 
 def test_schedule_and_message_sizes():

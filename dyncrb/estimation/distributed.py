@@ -116,7 +116,12 @@ from dyncrb.bounds.pcrb import white_acceleration_q
 from dyncrb.estimation.ekf import propagate_step
 from dyncrb.estimation.message_passing import BlockSparse, DirectedEdges, GaussianBP
 from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
-from dyncrb.montecarlo.estimators import FilterRecord, Recorder, check_run_inputs
+from dyncrb.montecarlo.estimators import (
+    EstimatorDiverged,
+    FilterRecord,
+    Recorder,
+    check_run_inputs,
+)
 
 SOLVERS = ("chebyshev", "jacobi", "gbp")
 DEFAULT_ROUNDS = 10
@@ -229,6 +234,18 @@ class DistributedFilter:
         self.second_order = bool(second_order)
         self.rtol = rtol
         self.edges = DirectedEdges.of(model.links, model.n_sats)
+
+    def _check_diverged(self, x: FloatArray, radius0: FloatArray, k: int) -> None:
+        """Raise :class:`EstimatorDiverged` when an estimate's orbit radius changed by half."""
+        rn = np.linalg.norm(x[:, :3], axis=1)
+        bad = ~np.isfinite(rn) | (np.abs(rn - radius0) > 0.5 * radius0)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise EstimatorDiverged(
+                f"distributed filter diverged at epoch {k} (t = {self.model.t_s[k]:g} s): "
+                f"satellite {i}'s estimate is at radius {rn[i] / 1e3:.0f} km, started at "
+                f"{radius0[i] / 1e3:.0f} km (solver {self.solver}, {self.rounds} rounds, "
+                f"message_loss {self.p_loss:g})")
 
     def relinearisation_epochs(self) -> list[int]:
         """Epoch indices at which the filter relinearises (``relinearise_s * 2^j``)."""
@@ -497,6 +514,7 @@ class DistributedFilter:
         t = s.t_s
         relin = set(self.relinearisation_epochs())
         rec = Recorder(t, s.n_sats, truth, keep_covariance=keep_covariance)
+        radius0 = np.linalg.norm(x[:, :3], axis=1)
         for k in range(s.n_times):
             if k:
                 self._predict(st, float(t[k] - t[k - 1]))
@@ -506,6 +524,7 @@ class DistributedFilter:
                 self._relinearise(st, k, meas)
             self._update(st, k, meas)
             self._solve(st, dmask)
+            self._check_diverged(st.x, radius0, k)
             rec.record(k, st.x, st.covariances())
             if progress is not None:
                 progress(k + 1, s.n_times)

@@ -202,6 +202,11 @@ def check_run_inputs(model: RangeModel, x0: FloatArray, P0: FloatArray,
     return x0, P0
 
 
+class EstimatorDiverged(RuntimeError):
+    """An estimator's estimates left any plausible orbit (the estimator failed, not the
+    input); the CLI reports it in one line with exit code 1."""
+
+
 class EstimatorRun(Protocol):
     """One estimator run over a trial.
 
@@ -413,6 +418,7 @@ __all__ = [
     "OPTIONAL_TRIAL_ARRAYS",
     "REGISTRY",
     "TRIAL_ARRAYS",
+    "EstimatorDiverged",
     "EstimatorEntry",
     "EstimatorRun",
     "FilterRecord",

@@ -25,6 +25,7 @@ from dyncrb.estimation import distributed as D
 from dyncrb.estimation.ekf import JointEKF
 from dyncrb.estimation.message_passing import gbp_solve
 from dyncrb.montecarlo import MonteCarloConfig, build_problem
+from dyncrb.montecarlo.estimators import EstimatorDiverged
 from dyncrb.montecarlo.problem import trial_truth_and_measurements
 from dyncrb.scenario import load_scenario
 
@@ -75,7 +76,7 @@ def main() -> None:
         t0 = time.perf_counter()
         try:
             rec = f.run(x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(1))
-        except (ParameterError, np.linalg.LinAlgError) as exc:  # a diverged run
+        except (EstimatorDiverged, ParameterError, np.linalg.LinAlgError) as exc:  # diverged
             rows.append({"variant": name, "diverged": str(exc),
                          "s": time.perf_counter() - t0})
             print(f"{name:34s} diverged: {exc}", flush=True)

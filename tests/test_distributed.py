@@ -10,6 +10,7 @@ from dyncrb._validation import ParameterError
 from dyncrb.bounds.pcrb import white_acceleration_q
 from dyncrb.cli import main
 from dyncrb.estimation.distributed import (
+    SOLVERS,
     DistributedFilter,
     _State,
     bytes_per_link_epoch,
@@ -18,7 +19,7 @@ from dyncrb.estimation.distributed import (
 from dyncrb.estimation.ekf import JointEKF
 from dyncrb.montecarlo import MonteCarloConfig, build_problem
 from dyncrb.montecarlo.estimators import EstimatorDiverged
-from dyncrb.montecarlo.problem import trial_truth_and_measurements
+from dyncrb.montecarlo.problem import MP_SOLVERS, trial_truth_and_measurements
 from dyncrb.scenario import load_scenario
 
 _PROBLEMS: dict = {}
@@ -184,6 +185,7 @@ def test_schedule_and_message_sizes():
     t = np.arange(0.0, 5730.0, 10.0)
     assert relinearisation_epochs(t, 250.0) == [25, 50, 100, 200, 400]
     assert relinearisation_epochs(t, None) == []
+    assert relinearisation_epochs(t, 250.0, 1e-6) == []
     cheb = bytes_per_link_epoch(10, "chebyshev", 128)
     # each direction: the range exchange and 10 rounds of 6 x 129 float64
     assert cheb["range_exchange"] == 2 * 6 * 129 * 8
@@ -192,6 +194,11 @@ def test_schedule_and_message_sizes():
     assert cheb["estimate_only_total"] == 2 * 11 * 6 * 8
     gbp = bytes_per_link_epoch(10, "gbp", 128)
     assert gbp["solver"] == 2 * 10 * (21 + 6 * 129) * 8
+
+
+def test_the_light_solver_list_is_the_filters():
+    # montecarlo.problem cannot import the estimator (filterpy), so it keeps its own copy
+    assert MP_SOLVERS == SOLVERS
 
 
 @pytest.mark.parametrize(("kw", "expected"), [

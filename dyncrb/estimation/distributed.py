@@ -140,11 +140,41 @@ def _add_blocks(target: FloatArray, idx: np.ndarray, blocks: FloatArray) -> None
         np.add.at(target, idx, blocks)
 
 
-def relinearisation_epochs(t_s: FloatArray, first_s: float | None) -> list[int]:
+def _pad(u: FloatArray) -> FloatArray:
+    """Range Jacobian rows ``[u^T, 0]`` (m, 6) of lines of sight ``u`` (m, 3)."""
+    return np.concatenate([u, np.zeros_like(u)], axis=-1)
+
+
+def _add_link_information(diag: FloatArray, off: FloatArray, r: FloatArray,
+                          act: np.ndarray, i: np.ndarray, j: np.ndarray, A: FloatArray,
+                          B: FloatArray, w: FloatArray, inn: FloatArray) -> None:
+    """Add ranges between ``i`` and ``j`` (links ``act``) with Jacobian rows ``A`` on ``i``
+    and ``-B`` on ``j`` (m, 6), weights ``w`` (m,) and innovations ``inn`` (m, C): the
+    information ``w A^T A``, ``w B^T B`` on the diagonal, ``-w A^T B`` on the link, and
+    ``+-w A^T inn`` to the residuals."""
+    wA, wB = w[:, None] * A, w[:, None] * B
+    _add_blocks(diag, i, wA[:, :, None] * A[:, None, :])
+    _add_blocks(diag, j, wB[:, :, None] * B[:, None, :])
+    off[act] -= wA[:, :, None] * B[:, None, :]
+    _add_blocks(r, i, wA[:, :, None] * inn[:, None, :])
+    _add_blocks(r, j, -wB[:, :, None] * inn[:, None, :])
+
+
+def _add_station_information(diag: FloatArray, r: FloatArray, sat: np.ndarray,
+                             A: FloatArray, w: FloatArray, inn: FloatArray) -> None:
+    """Add station ranges of satellites ``sat`` (Jacobian rows ``A`` (m, 6))."""
+    wA = w[:, None] * A
+    _add_blocks(diag, sat, wA[:, :, None] * A[:, None, :])
+    _add_blocks(r, sat, wA[:, :, None] * inn[:, None, :])
+
+
+def relinearisation_epochs(t_s: FloatArray, first_s: float | None, q_m2_s3: float = 0.0
+                           ) -> list[int]:
     """Indices of the epochs at ``t_s[0] + first_s * 2^j`` (the first epoch at or after each);
-    none for ``first_s = None``."""
+    none for ``first_s = None`` or with process noise (``q_m2_s3 > 0``: the states are not
+    functions of the current ones, so there is no batch problem to relinearise)."""
     t = np.asarray(t_s, dtype=float)
-    if first_s is None or t.size < 2:
+    if first_s is None or q_m2_s3 > 0 or t.size < 2:
         return []
     out: list[int] = []
     ts = float(first_s)
@@ -249,9 +279,7 @@ class DistributedFilter:
 
     def relinearisation_epochs(self) -> list[int]:
         """Epoch indices at which the filter relinearises (``relinearise_s * 2^j``)."""
-        if self.q:
-            return []
-        return relinearisation_epochs(self.model.t_s, self.relinearise_s)
+        return relinearisation_epochs(self.model.t_s, self.relinearise_s, self.q)
 
     def bytes_per_link_epoch(self) -> dict[str, int]:
         """Bytes per active link and epoch, both directions (float64)."""
@@ -298,51 +326,46 @@ class DistributedFilter:
     def _refresh(self, st: _State, dmask: np.ndarray) -> None:
         """Messages over the directed edges ``dmask`` carried the senders' current states:
         their pending moves enter the receivers' residuals."""
-        e = np.flatnonzero(dmask)
-        if e.size == 0:
+        if not dmask.any():
             return
-        g = self.edges
-        corr = st.Y.edge_blocks()[e] @ st.pending[e]
-        st.r -= np.asarray(g.incoming[:, e] @ corr.reshape(e.size, -1)).reshape(st.r.shape)
-        st.pending[e] = 0.0
+        heard = np.where(dmask[:, None, None], st.pending, 0.0)
+        st.r -= self.edges.gather(st.Y.edge_blocks() @ heard)
+        st.pending[dmask] = 0.0
 
     def _update(self, st: _State, k: int, meas: Measurements) -> None:
         s = self.model
         act, gs_sat, gs_pos = s.epoch(k)
-        Y, M = st.Y, self.M
         noise = st.range_noise(k)
-        i, j = s.links[act, 0], s.links[act, 1]
+        Y = st.Y
         if act.size:
+            i, j = s.links[act, 0], s.links[act, 1]
             h, u = range_geometry(st.x[i, :3], st.x[j, :3])
-            de = st.e[i, :3] - st.e[j, :3]  # (m, 3, M): the line of sight's replica errors
-            bias, extra = self._second_order(u, h, de)
-            sd = np.sqrt(s.sigma_m**2 + extra)
-            w = 1.0 / sd**2
-            G = w[:, None, None] * u[:, :, None] * u[:, None, :]
-            _add_blocks(Y.diag[:, :3, :3], i, G)
-            _add_blocks(Y.diag[:, :3, :3], j, G)
-            Y.off[act, :3, :3] -= G
-            inn = np.empty((act.size, 1 + M))
-            inn[:, 0] = meas.isl_m[k, act] - h - bias
-            inn[:, 1:] = (sd[:, None] * noise.standard_normal((act.size, M))
-                          - np.einsum("ma,mas->ms", u, de))
-            g = w[:, None, None] * u[:, :, None] * inn[:, None, :]
-            _add_blocks(st.r[:, :3], i, g)
-            _add_blocks(st.r[:, :3], j, -g)
+            w, inn = self._innovations(u, h, st.e[i, :3] - st.e[j, :3],
+                                       meas.isl_m[k, act], s.sigma_m, noise)
+            A = _pad(u)
+            _add_link_information(Y.diag, Y.off, st.r, act, i, j, A, A, w, inn)
         if gs_sat.size:
             h, u = range_geometry(st.x[gs_sat, :3], gs_pos)
-            de = st.e[gs_sat, :3]
-            bias, extra = self._second_order(u, h, de)
-            sd = np.sqrt(s.sigma_gs_m**2 + extra)
-            w = 1.0 / sd**2
-            _add_blocks(Y.diag[:, :3, :3], gs_sat,
-                        w[:, None, None] * u[:, :, None] * u[:, None, :])
-            inn = np.empty((gs_sat.size, 1 + M))
-            inn[:, 0] = meas.gs_m[s.gs_offsets[k]:s.gs_offsets[k + 1]] - h - bias
-            inn[:, 1:] = (sd[:, None] * noise.standard_normal((gs_sat.size, M))
-                          - np.einsum("ma,mas->ms", u, de))
-            _add_blocks(st.r[:, :3], gs_sat, w[:, None, None] * u[:, :, None] * inn[:, None, :])
+            w, inn = self._innovations(u, h, st.e[gs_sat, :3],
+                                       meas.gs_m[s.gs_offsets[k]:s.gs_offsets[k + 1]],
+                                       s.sigma_gs_m, noise)
+            _add_station_information(Y.diag, st.r, gs_sat, _pad(u), w, inn)
         Y.diag = 0.5 * (Y.diag + _t(Y.diag))
+
+    def _innovations(self, u: FloatArray, h: FloatArray, de: FloatArray, z: FloatArray,
+                     sigma: float, noise: np.random.Generator
+                     ) -> tuple[FloatArray, FloatArray]:
+        """Weights (m,) [1/m^2] and innovations (m, 1 + M) [m] of ranges ``z`` predicted as
+        ``h`` along ``u``, whose line-of-sight errors have the replicas ``de`` (m, 3, M): the
+        estimate's ``z - h - bias`` and the replicas' ``sd xi - u^T de`` (``xi`` from
+        ``noise``), ``sd^2 = sigma^2 + extra`` with the second-order terms."""
+        bias, extra = self._second_order(u, h, de)
+        sd = np.sqrt(sigma**2 + extra)
+        inn = np.empty((h.size, 1 + self.M))
+        inn[:, 0] = z - h - bias
+        inn[:, 1:] = (sd[:, None] * noise.standard_normal((h.size, self.M))
+                      - np.einsum("ma,mas->ms", u, de))
+        return 1.0 / sd**2, inn
 
     def _second_order(self, u: FloatArray, h: FloatArray, de: FloatArray
                       ) -> tuple[FloatArray, FloatArray]:
@@ -397,34 +420,19 @@ class DistributedFilter:
                 i, j = s.links[act, 0], s.links[act, 1]
                 h, u = range_geometry(rr[m, i], rr[m, j])
                 Pi, Pj = Phi[m, i, :3], Phi[m, j, :3]
-                bias, extra = self._second_order(u, h, Pi @ st.e[i] - Pj @ st.e[j])
-                A = np.einsum("la,lab->lb", u, Pi)
-                B = np.einsum("la,lab->lb", u, Pj)
-                sd = np.sqrt(s.sigma_m**2 + extra)
-                w = (1.0 / sd**2)[:, None, None]
-                _add_blocks(diag, i, w * A[:, :, None] * A[:, None, :])
-                _add_blocks(diag, j, w * B[:, :, None] * B[:, None, :])
-                off[act] -= w * A[:, :, None] * B[:, None, :]
-                inn = np.empty((act.size, 1 + M))
-                inn[:, 0] = meas.isl_m[m, act] - h - bias
-                inn[:, 1:] = (sd[:, None] * noise.standard_normal((act.size, M))
-                              - np.einsum("lb,lbs->ls", A, st.e[i])
-                              + np.einsum("lb,lbs->ls", B, st.e[j]))
-                _add_blocks(r, i, w * A[:, :, None] * inn[:, None, :])
-                _add_blocks(r, j, -w * B[:, :, None] * inn[:, None, :])
+                w, inn = self._innovations(u, h, Pi @ st.e[i] - Pj @ st.e[j],
+                                           meas.isl_m[m, act], s.sigma_m, noise)
+                _add_link_information(diag, off, r, act, i, j,
+                                      np.einsum("la,lab->lb", u, Pi),
+                                      np.einsum("la,lab->lb", u, Pj), w, inn)
             if gs_sat.size:
                 h, u = range_geometry(rr[m, gs_sat], gs_pos)
                 Pg = Phi[m, gs_sat, :3]
-                bias, extra = self._second_order(u, h, Pg @ st.e[gs_sat])
-                A = np.einsum("la,lab->lb", u, Pg)
-                sd = np.sqrt(s.sigma_gs_m**2 + extra)
-                w = (1.0 / sd**2)[:, None, None]
-                _add_blocks(diag, gs_sat, w * A[:, :, None] * A[:, None, :])
-                inn = np.empty((gs_sat.size, 1 + M))
-                inn[:, 0] = meas.gs_m[s.gs_offsets[m]:s.gs_offsets[m + 1]] - h - bias
-                inn[:, 1:] = (sd[:, None] * noise.standard_normal((gs_sat.size, M))
-                              - np.einsum("lb,lbs->ls", A, st.e[gs_sat]))
-                _add_blocks(r, gs_sat, w * A[:, :, None] * inn[:, None, :])
+                w, inn = self._innovations(u, h, Pg @ st.e[gs_sat],
+                                           meas.gs_m[s.gs_offsets[m]:s.gs_offsets[m + 1]],
+                                           s.sigma_gs_m, noise)
+                _add_station_information(diag, r, gs_sat, np.einsum("la,lab->lb", u, Pg),
+                                         w, inn)
         st.Y.diag = 0.5 * (diag + _t(diag))
         st.Y.off = off
         st.r = r

@@ -44,7 +44,12 @@ from dyncrb._typing import FloatArray, IntArray
 from dyncrb._validation import ParameterError
 from dyncrb.bounds.pcrb import white_acceleration_q
 from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
-from dyncrb.montecarlo.estimators import FilterRecord, block_diagonal, nees_blocks
+from dyncrb.montecarlo.estimators import (
+    FilterRecord,
+    block_diagonal,
+    nees_blocks,
+    quadratic_form,
+)
 from dyncrb.propagation.j2 import propagate_numerical
 
 SMOOTHERS = ("fg-batch", "fg-incremental")
@@ -57,12 +62,6 @@ def _error_arrays(X: FloatArray, truth: FloatArray | None
     E = None if truth is None else X - truth
     pos_err2 = np.full((n_t, n), np.nan) if E is None else np.sum(E[..., :3] ** 2, axis=-1)
     return pos_err2, np.full(n_t, np.nan), np.full(n_t, np.nan), E
-
-
-def _max_satellite_nees(e_pos: FloatArray, P_pos: FloatArray) -> float:
-    """The largest ``e_i^T P_i^-1 e_i`` over satellites: errors (n, 3), own blocks (n, 3, 3)."""
-    return float(np.max(np.einsum("na,na->n", e_pos,
-                                  np.linalg.solve(P_pos, e_pos[..., None])[..., 0])))
 
 
 def _unit(m: int) -> Any:
@@ -230,7 +229,7 @@ def batch_smoother_q0(model: RangeModel, x0: FloatArray, P0: FloatArray,
     nees_max = np.full(n_t, np.nan)
     if E is not None:
         for k in range(n_t):
-            nees_max[k] = _max_satellite_nees(E[k, :, :3], blocks[k, :, :3, :3])
+            nees_max[k] = quadratic_form(E[k, :, :3], blocks[k, :, :3, :3]).max()
             y = np.linalg.solve(Phi[k], E[k][..., None])[..., 0].ravel()  # Phi^-1 e
             nees[k] = float(y @ Lam @ y)
             Bp = np.einsum("iab,ibjc->iajc", Phi[k, :, :3, :], P4)
@@ -353,7 +352,7 @@ def batch_smoother_spacetime(model: RangeModel, x0: FloatArray, P0: FloatArray,
             cov[k] = np.linalg.inv(Js)
         if E is None:
             return
-        nees_max[k] = _max_satellite_nees(E[k, :, :3], own)
+        nees_max[k] = quadratic_form(E[k, :, :3], own).max()
         ef = E[k].ravel()
         nees[k] = float(ef @ Js @ ef)
         ep = E[k, :, :3].ravel()

@@ -113,10 +113,12 @@ def nees_blocks(e: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray]:
     full, pos : ndarray, shape (...)
         Dimensionless.
     """
-    full = np.einsum("...i,...i->...", e, np.linalg.solve(P, e[..., None])[..., 0])
-    pos = np.einsum("...i,...i->...", e[..., :3],
-                    np.linalg.solve(P[..., :3, :3], e[..., :3, None])[..., 0])
-    return full, pos
+    return quadratic_form(e, P), quadratic_form(e[..., :3], P[..., :3, :3])
+
+
+def quadratic_form(e: FloatArray, P: FloatArray) -> FloatArray:
+    """``e^T P^-1 e`` per block: ``e`` (..., d), ``P`` (..., d, d); shape (...)."""
+    return np.einsum("...i,...i->...", e, np.linalg.solve(P, e[..., None])[..., 0])
 
 
 def block_diagonal(blocks: FloatArray) -> FloatArray:
@@ -379,9 +381,8 @@ def _distributed_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
 
     return {"rounds_per_epoch": cfg.rounds, "solver": cfg.mp_solver, "replicas": cfg.replicas,
             "message_loss": cfg.message_loss,
-            "relinearisation_epochs": ([] if cfg.q_m2_s3 else
-                                       relinearisation_epochs(cfg.scenario.t_s,
-                                                              DEFAULT_RELINEARISE_S)),
+            "relinearisation_epochs": relinearisation_epochs(
+                cfg.scenario.t_s, DEFAULT_RELINEARISE_S, cfg.q_m2_s3),
             "bytes_per_link_epoch": bytes_per_link_epoch(cfg.rounds, cfg.mp_solver,
                                                          cfg.replicas)}
 
@@ -428,5 +429,6 @@ __all__ = [
     "estimator_names",
     "get_estimator",
     "nees_blocks",
+    "quadratic_form",
     "register",
 ]

@@ -140,27 +140,67 @@ def test_process_noise_grows_each_marginal_by_exactly_q(scenario_path):
                                atol=1e-12 * np.abs(st.Y.diag).max())
 
 
-def test_lost_messages_make_the_chebyshev_solver_diverge_reproducibly(scenario_path):
-    # the known limitation (docs/distributed.md): with 10 % of the solver messages lost the
-    # default solver diverges within a few epochs; the filter says so, the same way each time
+@pytest.mark.parametrize("solver", ["chebyshev", "jacobi"])
+def test_with_losses_each_satellite_has_the_lossless_iterate_of_its_step_count(
+        scenario_path, solver):
+    # the synchroniser: within an epoch a satellite that took s steps under losses holds
+    # exactly the lossless iteration's s-th iterate (estimate and replicas)
+    import copy
+
+    pb, _truth, meas, x0 = _problem(scenario_path, prior_m=1000.0)
+    P0 = np.broadcast_to(pb.P0, (pb.model.n_sats, 6, 6)).copy()
+    lossy = DistributedFilter(pb.model, replicas=8, message_loss=0.3, solver=solver)
+    st = _State(lossy, x0, P0, np.random.default_rng(3))
+    dmask = lossy.edges.active(pb.model.link_active[0])
+    lossy._exchange(st, dmask)
+    lossy._update(st, 0, meas)
+    start = copy.deepcopy(st)
+    lossy._solve(st, dmask)
+    steps = st.rounds_stepped[-1]
+    assert steps.min() < steps.max() <= lossy.rounds  # losses delayed some satellites
+    for m in np.unique(steps):
+        ref = copy.deepcopy(start)
+        if m:
+            DistributedFilter(pb.model, replicas=8, rounds=int(m), solver=solver)._solve(
+                ref, dmask)
+        sel = steps == m
+        moved = np.abs(ref.x[sel] - start.x[sel]).max() if m else 1.0
+        np.testing.assert_allclose(st.x[sel], ref.x[sel], rtol=0, atol=1e-9 * moved)
+        np.testing.assert_allclose(st.e[sel], ref.e[sel], rtol=0,
+                                   atol=1e-9 * max(moved, np.abs(ref.e[sel]).max()))
+
+
+def test_with_losses_and_many_rounds_it_is_still_the_centralised_filter(scenario_path):
+    # what a lost message does not deliver stays pending, across epochs and updates: with
+    # enough rounds the lossy filter is the centralised one
+    # (a move still held when the next ranges change the link blocks is corrected for the
+    # change; without that correction this run stays 0.1 m off, with it 1-2 mm)
+    pb, truth, meas, x0 = _problem(scenario_path)
+    kw = {"rounds": 1000, "second_order": False, "relinearise_s": None, "replicas": 8}
+    ekf = JointEKF(pb.model).run(x0, pb.P0, meas, truth=truth)
+    rec = DistributedFilter(pb.model, message_loss=0.3, **kw).run(
+        x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(0))
+    err = np.sqrt(ekf.pos_err2.mean())
+    diff = np.abs(rec.x[..., :3] - ekf.x[..., :3]).max(axis=(1, 2))
+    assert diff[0] < 1e-2 * err
+    assert diff[1:].max() < 1e-3 * err
+
+
+def test_lost_messages_delay_the_filter_reproducibly_and_it_does_not_diverge(scenario_path):
+    # from a 1 km prior, where an unsynchronised Chebyshev iteration diverged under 10 %
+    # losses (docs/distributed.md); the same stream gives the same run
     pb, truth, meas, x0 = _problem(scenario_path, prior_m=1000.0)
 
-    def run(p):
-        return DistributedFilter(pb.model, replicas=16, message_loss=p).run(
+    def run(p, solver="chebyshev"):
+        return DistributedFilter(pb.model, replicas=16, message_loss=p, solver=solver).run(
             x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(5))
 
-    msgs = []
-    for _ in range(2):
-        with pytest.raises(EstimatorDiverged) as exc:
-            run(0.1)
-        msgs.append(str(exc.value))
-    assert msgs[0] == msgs[1]
-    assert "message_loss 0.1" in msgs[0]
-    assert np.all(np.isfinite(run(0.0).nees_pos))
-    # Jacobi survives the same losses (slowly)
-    rec = DistributedFilter(pb.model, replicas=16, message_loss=0.1, solver="jacobi").run(
-        x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(5))
-    assert np.all(np.isfinite(rec.nees_pos))
+    a, b = run(0.1), run(0.1)
+    np.testing.assert_array_equal(a.x, b.x)
+    # the replicas keep the covariance honest under losses (NEES of 3 positions)
+    assert np.all(np.isfinite(a.nees_pos))
+    assert 0.5 < a.nees_pos.mean() / a.dof_pos < 1.5
+    assert np.all(np.isfinite(run(0.1, "jacobi").nees_pos))
 
 
 def test_a_diverged_run_says_so_in_one_line(scenario_path, tmp_path, capsys, monkeypatch):
@@ -194,6 +234,10 @@ def test_schedule_and_message_sizes():
     assert cheb["estimate_only_total"] == 2 * 11 * 6 * 8
     gbp = bytes_per_link_epoch(10, "gbp", 128)
     assert gbp["solver"] == 2 * 10 * (21 + 6 * 129) * 8
+    # on lossy links a message carries the last two moves and the sender's step count
+    lossy = bytes_per_link_epoch(10, "chebyshev", 128, 0.1)
+    assert lossy["solver"] == 2 * 10 * (2 * 6 * 129 + 1) * 8
+    assert lossy["range_exchange"] == cheb["range_exchange"]
 
 
 def test_the_light_solver_list_is_the_filters():

@@ -25,8 +25,14 @@ the solver's tolerance (tests).
 A satellite knows a neighbour's estimate as last received; the neighbour's later moves are
 *pending* for it and enter its residual (``r_i -= Y_ij Delta_j``) when a message carrying them
 arrives.  Every range exchange carries the two ends' estimates (a time-of-arrival range needs a
-packet exchange anyway), so both ends linearise a range at the same point.  A lost solver
-message (``message_loss``) only delays: the receiver keeps the pending moves.
+packet exchange anyway), so both ends linearise a range at the same point.
+
+Lost messages (``message_loss``) are handled by a synchroniser: a satellite takes its next
+solver step only when it holds every active neighbour's moves up to its own step count, so the
+Chebyshev (or Jacobi) iterates are exactly the lossless ones, reached after more rounds (a
+residual that lacks a neighbour's move, fed into the momentum recurrence, makes the iteration
+diverge: measured).  Neighbours are never more than one step apart, so a message carrying the
+sender's last two moves and its step count always has what the receiver lacks.
 
 Solvers (``solver``)
 --------------------
@@ -186,12 +192,17 @@ def relinearisation_epochs(t_s: FloatArray, first_s: float | None, q_m2_s3: floa
     return out
 
 
-def bytes_per_link_epoch(rounds: int, solver: str, replicas: int) -> dict[str, int]:
+def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
+                         message_loss: float = 0.0) -> dict[str, int]:
     """Bytes per active link and epoch, both directions, float64: the range exchange (each
     end's estimate and replicas) and the solver rounds; ``estimate_only_total`` is what the
-    same rounds would cost without the replicas."""
+    same rounds would cost without the replicas.  On lossy links (``message_loss > 0``) a
+    Chebyshev or Jacobi message carries the sender's last two moves and its step count (the
+    synchroniser of :meth:`DistributedFilter._solve_synchronised`); without losses one move."""
+    moves = 2 if (message_loss > 0 and solver != "gbp") else 1
+
     def per(C: int) -> dict[str, int]:
-        msg = (21 + 6 * C) if solver == "gbp" else 6 * C
+        msg = (21 + 6 * C) if solver == "gbp" else (6 * C * moves + (moves - 1))
         out = {"range_exchange": 2 * 6 * C * _BYTES, "solver": 2 * rounds * msg * _BYTES}
         out["total"] = out["range_exchange"] + out["solver"]
         return out
@@ -283,7 +294,7 @@ class DistributedFilter:
 
     def bytes_per_link_epoch(self) -> dict[str, int]:
         """Bytes per active link and epoch, both directions (float64)."""
-        return bytes_per_link_epoch(self.rounds, self.solver, self.M)
+        return bytes_per_link_epoch(self.rounds, self.solver, self.M, self.p_loss)
 
     # --- the filter -------------------------------------------------------------------------
 
@@ -298,6 +309,7 @@ class DistributedFilter:
         Y.off = _t(Pi[a]) @ Y.off @ Pi[b]
         st.r = _t(Pi) @ st.r
         st.pending = Phi[g.src] @ st.pending
+        st.pending_hi = Phi[g.src] @ st.pending_hi
         st.step = Phi @ st.step
         if st.bp is not None:
             st.bp.transform(Pi)
@@ -343,7 +355,14 @@ class DistributedFilter:
             w, inn = self._innovations(u, h, st.e[i, :3] - st.e[j, :3],
                                        meas.isl_m[k, act], s.sigma_m, noise)
             A = _pad(u)
+            off_old = Y.off[act].copy()
             _add_link_information(Y.diag, Y.off, st.r, act, i, j, A, A, w, inn)
+            # moves not yet taken in were made against the old link blocks: a receiver
+            # subtracts them with the new ones when they arrive, so it adds their change now
+            d_off = np.zeros_like(Y.off)
+            d_off[act] = Y.off[act] - off_old
+            held = st.pending + st.pending_hi
+            st.r += self.edges.gather(np.concatenate([_t(d_off), d_off]) @ held)
         if gs_sat.size:
             h, u = range_geometry(st.x[gs_sat, :3], gs_pos)
             w, inn = self._innovations(u, h, st.e[gs_sat, :3],
@@ -437,8 +456,11 @@ class DistributedFilter:
         st.Y.off = off
         st.r = r
         st.pending[:] = 0.0
+        st.pending_hi[:] = 0.0
         st.step[:] = 0.0
-        st.cheb_t = 0
+        st.steps[:] = 0  # every residual is exact: all restart in step
+        st.known[:] = 0
+        st.got[:] = 0
         st.n_relinearised += 1
 
     def _apply(self, st: _State, delta: FloatArray) -> None:
@@ -449,35 +471,10 @@ class DistributedFilter:
         st.pending = st.pending + delta[self.edges.src]
 
     def _solve(self, st: _State, dmask: np.ndarray) -> None:
-        """The epoch's solver rounds, then every satellite moves."""
-        if self.solver == "jacobi":
-            for _ in range(self.rounds):
-                self._apply(st, self.omega * np.linalg.solve(st.Y.diag, st.r))
-                self._refresh(st, self._deliver(st, dmask))
-            return
-        if self.solver == "chebyshev":
-            # Chebyshev iteration preconditioned by the diagonal blocks (Saad 2003,
-            # Alg. 12.1) on the spectrum [a, 2] of D^-1 Y (Y <= 2 D: every range term
-            # [[G, -G], [-G, G]] <= 2 diag(G, G)).  One polynomial runs over a cycle of
-            # `cycle` epochs (its direction carried and transformed by Phi): every iterate's
-            # error is a scaled Chebyshev polynomial of D^-1 Y, at most 1 in size on [0, 2],
-            # so nothing is amplified, and the degree grows to `cycle` x `rounds`
-            a, b = self.cheb_low, 2.0
-            theta, dl = 0.5 * (b + a), 0.5 * (b - a)
-            sigma = theta / dl
-            Dinv = np.linalg.inv(st.Y.diag)
-            for _ in range(self.rounds):
-                if st.cheb_t % (self.cycle * self.rounds) == 0:
-                    st.cheb_rho = 1.0 / sigma
-                    st.step = Dinv @ st.r / theta
-                else:
-                    rho_new = 1.0 / (2.0 * sigma - st.cheb_rho)
-                    st.step = (rho_new * st.cheb_rho * st.step
-                               + (2.0 * rho_new / dl) * (Dinv @ st.r))
-                    st.cheb_rho = rho_new
-                st.cheb_t += 1
-                self._apply(st, st.step)
-                self._refresh(st, self._deliver(st, dmask))
+        """The epoch's solver rounds (Chebyshev and Jacobi: :meth:`_solve_synchronised`;
+        GBP: its rounds, then every satellite moves to its belief mean)."""
+        if self.solver in ("chebyshev", "jacobi"):
+            self._solve_synchronised(st, dmask)
             return
         Y = st.Y
         if self.loading:
@@ -486,6 +483,111 @@ class DistributedFilter:
         for _ in range(self.rounds):
             st.bp.round(Y, st.r, self._deliver(st, dmask))
         self._apply(st, st.bp.means(Y, st.r))
+
+    def _solve_synchronised(self, st: _State, dmask: np.ndarray) -> None:
+        """Chebyshev or Jacobi rounds in which a satellite steps only when it holds every
+        active neighbour's moves up to its own step count (an alpha synchroniser).
+
+        Satellite ``i`` takes its step ``s_i + 1`` when its residual contains its active
+        neighbours' moves of their steps ``1 ... s_i``; a neighbour that is one step ahead
+        has its newest move held back until ``i`` has caught up.  The step counts run on
+        across epochs (the range exchange is a message too, and the polynomial restarts at
+        a satellite's own step count ``cycle x rounds``), so without losses every satellite
+        steps every round (the plain iteration), and with losses the iteration is the
+        lossless one in its own step time, each epoch's new ranges entering every satellite
+        after as many steps as it managed: a lost message delays, it does not put a
+        residual that lacks a neighbour's move into the momentum recurrence (which is what
+        makes an unsynchronised Chebyshev iteration diverge under losses).  Neighbours are
+        never more than one step apart, so a message carrying the sender's last two moves
+        and its step count always has what the receiver lacks (:func:`bytes_per_link_epoch`).
+        Moves over links inactive in this epoch accumulate and are delivered with the link's
+        next range exchange.
+        """
+        g, n = self.edges, st.x.shape[0]
+        cheb = self.solver == "chebyshev"
+        a, b = self.cheb_low, 2.0
+        theta, dl = 0.5 * (b + a), 0.5 * (b - a)
+        sigma = theta / dl
+        Dinv = np.linalg.inv(st.Y.diag)
+        act = np.flatnonzero(dmask)
+        start = st.steps.copy()
+        for _ in range(self.rounds):
+            behind = act[st.known[act] < st.steps[g.dst[act]]]
+            ready = np.bincount(g.dst[behind], minlength=n) == 0
+            idx = np.flatnonzero(ready)
+            if idx.size:
+                z = Dinv[idx] @ st.r[idx]
+                if cheb:  # Saad (2003), Alg. 12.1, per satellite in its own step count
+                    t0 = st.steps[idx] % (self.cycle * self.rounds) == 0
+                    rho = np.where(t0, 1.0, st.cheb_rho[idx])
+                    rho_new = np.where(t0, 1.0 / sigma, 1.0 / (2.0 * sigma - rho))
+                    step = np.where(t0[:, None, None], z / theta,
+                                    (rho_new * rho)[:, None, None] * st.step[idx]
+                                    + (2.0 * rho_new / dl)[:, None, None] * z)
+                    st.step[idx] = step
+                    st.cheb_rho[idx] = rho_new
+                else:
+                    step = self.omega * z
+                delta = np.zeros_like(st.r)
+                delta[idx] = step
+                st.x = st.x + delta[:, :, 0]
+                st.e = st.e + delta[:, :, 1:]
+                st.r = st.r - st.Y.diag @ delta
+                st.steps[idx] += 1
+                # the new moves on the senders' out-edges: synchronised edges hold the moves
+                # of sender steps known + 1 (pending) and known + 2 (pending_hi)
+                moved = ready[g.src]
+                on = moved & dmask
+                first = on & (st.steps[g.src] == st.known + 1)
+                st.pending[first] = delta[g.src[first]]
+                second = on & ~first
+                st.pending_hi[second] = delta[g.src[second]]
+                off_e = moved & ~dmask
+                st.pending[off_e] += delta[g.src[off_e]]
+            sent = self._deliver(st, dmask)
+            st.got[sent] = st.steps[g.src[sent]]
+            self._take_in(st, dmask)
+        st.rounds_stepped.append(st.steps - start)
+
+    def _take_in(self, st: _State, dmask: np.ndarray) -> None:
+        """Receivers take the neighbours' moves they have received into their residuals,
+        up to their own step count (at most two sender steps per edge)."""
+        g = self.edges
+        blocks = st.Y.edge_blocks()
+        for _pass in range(2):
+            take = dmask & (st.known < np.minimum(st.got, st.steps[g.dst]))
+            if not take.any():
+                return
+            heard = np.where(take[:, None, None], st.pending, 0.0)
+            st.r -= g.gather(blocks @ heard)
+            st.pending[take] = st.pending_hi[take]
+            st.pending_hi[take] = 0.0
+            st.known[take] += 1
+
+    def _exchange(self, st: _State, dmask: np.ndarray) -> None:
+        """The epoch's range exchange over the active directed edges ``dmask`` (never lost:
+        a range exists only if its exchange went through).  A link that was inactive
+        delivers every move it kept and starts synchronised at the sender's step count; a
+        link that stays active delivers like a solver message; a link that goes inactive
+        keeps its moves."""
+        if self.solver == "gbp":
+            self._refresh(st, dmask)
+            return
+        g = self.edges
+        new = dmask & ~st.was_active
+        if new.any():
+            heard = np.where(new[:, None, None], st.pending + st.pending_hi, 0.0)
+            st.r -= g.gather(st.Y.edge_blocks() @ heard)
+            st.pending[new] = 0.0
+            st.pending_hi[new] = 0.0
+            st.known[new] = st.got[new] = st.steps[g.src[new]]
+        cont = dmask & st.was_active
+        st.got[cont] = st.steps[g.src[cont]]
+        self._take_in(st, cont)
+        gone = st.was_active & ~dmask
+        st.pending[gone] += st.pending_hi[gone]
+        st.pending_hi[gone] = 0.0
+        st.was_active = dmask.copy()
 
     def _deliver(self, st: _State, dmask: np.ndarray) -> np.ndarray:
         if not self.p_loss:
@@ -527,7 +629,7 @@ class DistributedFilter:
             if k:
                 self._predict(st, float(t[k] - t[k - 1]))
             dmask = g.active(s.link_active[k])
-            self._refresh(st, dmask)
+            self._exchange(st, dmask)
             if k in relin:
                 self._relinearise(st, k, meas)
             self._update(st, k, meas)
@@ -559,7 +661,16 @@ class _State:
         self.r = np.zeros((n, 6, 1 + M))
         self.pending = np.zeros((2 * g.n_links, 6, 1 + M))
         self.step = np.zeros((n, 6, 1 + M))  # the Chebyshev iteration's last step
-        self.cheb_t, self.cheb_rho = 0, 0.0
+        # the synchroniser: per satellite its step count (since the last relinearisation)
+        # and its last Chebyshev coefficient; per directed edge the sender steps the
+        # receiver has taken in and received, the moves of sender steps known + 2
+        # (``pending_hi``; ``pending`` holds known + 1), and whether it was active
+        self.steps, self.cheb_rho = np.zeros(n, dtype=int), np.zeros(n)
+        self.known = np.zeros(2 * g.n_links, dtype=int)
+        self.got = np.zeros(2 * g.n_links, dtype=int)
+        self.pending_hi = np.zeros((2 * g.n_links, 6, 1 + M))
+        self.was_active = np.zeros(2 * g.n_links, dtype=bool)
+        self.rounds_stepped: list[np.ndarray] = []  # steps per satellite and epoch
         self.n_relinearised = 0
         self.bp = GaussianBP(g, 6, 1 + M) if f.solver == "gbp" else None
         self.M = M

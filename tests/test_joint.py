@@ -172,3 +172,77 @@ def test_gauge_modes_over_one_orbit(j2, n_weak, expect):
         assert ga["overlap"]["rotation_z"][0] > 0.99
         # the rotations about x and y are the next, weak but observable, modes
         assert ga["eigenvalues_rel"][1] > 1e3 * abs(ga["eigenvalues_rel"][0])
+
+
+def _max_rel(a, b):
+    ra, rb = a.position_rcrb_m(), b.position_rcrb_m()
+    fin = np.isfinite(ra)
+    assert np.array_equal(fin, np.isfinite(rb))
+    return float((np.abs(rb[fin] - ra[fin]) / ra[fin]).max())
+
+
+@pytest.mark.parametrize("q", [0.0, 1e-6])
+@pytest.mark.parametrize("prior", ["flat", "finite"])
+def test_covariance_form_equals_information_form_anchored(case, stations, q, prior):
+    # the fast covariance-form path against the information-form reference, from the epoch
+    # at which it takes over (the information must be well conditioned by then)
+    _, _, tr, Phi, _ = case
+    n = tr.r_m.shape[1]
+    G = white_acceleration_factor(60.0, q) if q else None
+    J0 = None if prior == "flat" else np.broadcast_to(
+        np.diag([1e-6] * 3 + [1.0] * 3), (n, 6, 6)).copy()
+    kw = {"G_sat": G, "J0_diag": J0}
+    ref = joint_pcrb_dense(stations, tr.r_m, tr.v_m_s, Phi, method="information", **kw)
+    fast = joint_pcrb_dense(stations, tr.r_m, tr.v_m_s, Phi, **kw)
+    k0 = fast.info["covariance_from_epoch"]
+    assert k0 is not None  # it did take over ...
+    assert k0 < len(tr.r_m) - 5  # ... with epochs to spare
+    assert ref.info["covariance_from_epoch"] is None
+    assert _max_rel(ref, fast) < 1e-8
+    np.testing.assert_allclose(fast.final_information, ref.final_information,
+                               rtol=0, atol=1e-7 * np.abs(ref.final_information).max())
+
+
+def test_dense_kernels_against_numpy():
+    from dyncrb.bounds import dense_kernels as K
+
+    rng = np.random.default_rng(0)
+    n = 40
+    N = 6 * n
+    A = rng.standard_normal((N, N))
+    P = A @ A.T + N * np.eye(N)
+    Phi = rng.standard_normal((n, 6, 6)) + 3 * np.eye(6)
+    F = np.zeros((N, N))
+    for i in range(n):
+        F[6 * i:6 * i + 6, 6 * i:6 * i + 6] = Phi[i]
+    P1 = P.copy()
+    K.congruence_blockdiag(P1, Phi, chunk=7)
+    assert_allclose(P1, F @ P @ F.T, rtol=0, atol=1e-13 * np.abs(P1).max())
+    U, _ = np.linalg.qr(rng.standard_normal((N, 2)))
+    P2 = P.copy()
+    K.project_out(P2, U)
+    Pi = np.eye(N) - U @ U.T
+    assert_allclose(P2, Pi @ P @ Pi, rtol=0, atol=1e-13 * np.abs(P2).max())
+    m = 70
+    sa = rng.integers(0, n, m)
+    sb = rng.integers(-1, n, m)
+    sb[sb == sa] = -1  # stations where the two ends would coincide
+    u = rng.standard_normal((m, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    var = rng.uniform(1.0, 3.0, m)
+    H = np.zeros((m, N))
+    for row in range(m):
+        H[row, 6 * sa[row]:6 * sa[row] + 3] += u[row]
+        if sb[row] >= 0:
+            H[row, 6 * sb[row]:6 * sb[row] + 3] -= u[row]
+    expect = np.linalg.inv(np.linalg.inv(P) + H.T @ np.diag(1.0 / var) @ H)
+    P3 = P.copy()
+    K.range_update(P3, sa, sb, u, var)
+    assert_allclose(P3, expect, rtol=0, atol=1e-11 * np.abs(expect).max())
+    assert np.array_equal(P3, P3.T)
+
+
+def test_dense_method_is_checked(case):
+    _, _, tr, Phi, model = case
+    with pytest.raises(ParameterError, match="method = 'bogus'"):
+        joint_pcrb_dense(model, tr.r_m, tr.v_m_s, Phi, method="bogus")

@@ -28,7 +28,8 @@ form, ``O((6n)^2 m)`` per epoch), for sub-constellations or coarse epochs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -37,7 +38,14 @@ from scipy.linalg import qr, solve_triangular
 from dyncrb._typing import BoolArray, FloatArray, IntArray
 from dyncrb._validation import ParameterError
 from dyncrb.bounds.banded import CyclicBlockTridiagonal, NotPositiveDefiniteError
-from dyncrb.bounds.pcrb import covariance_bound
+from dyncrb.bounds.dense_kernels import (
+    add_diagonal_blocks,
+    congruence_blockdiag,
+    project_out,
+    range_update,
+    symmetrise_from_upper,
+)
+from dyncrb.bounds.pcrb import covariance_bound_conditioned
 from dyncrb.constellation.walker import Constellation
 from dyncrb.measurement.model import RangeModel
 
@@ -114,6 +122,9 @@ class JointBound:
     gauge_applied : ndarray of bool, shape (n_times, n_sats), optional
         Where the bound is relative (the satellite's component has no anchor and the gauge
         was removed from it); set by :func:`~dyncrb.bounds.graph.joint_pcrb_graph`.
+    info : dict
+        How it was computed (:func:`joint_pcrb_dense`: method, the epoch from which the
+        covariance form ran, seconds per epoch); empty from the other paths.
     """
 
     t_s: FloatArray
@@ -123,6 +134,7 @@ class JointBound:
     final_information: FloatArray | None = None
     singular_sat: BoolArray | None = None
     gauge_applied: BoolArray | None = None
+    info: dict[str, Any] = field(default_factory=dict)
 
     def position_rcrb_m(self) -> FloatArray:
         """``sqrt(tr P_pos)`` [m] per satellite and epoch, shape (n_times, n_sats)."""
@@ -375,6 +387,9 @@ def position_information_dense(D: FloatArray, L: FloatArray, links: IntArray) ->
     return joint_information_dense(Dm, Lm, links)
 
 
+DENSE_METHODS = ("covariance", "information")
+
+
 def joint_pcrb_dense(
     model: RangeModel,
     r_m: FloatArray,
@@ -385,8 +400,36 @@ def joint_pcrb_dense(
     J0_diag: FloatArray | None = None,
     gauge: str = "none",
     progress: Any = None,
+    method: str = "covariance",
+    keep_final_information: bool = True,
+    switch_rcond: float = 1e-6,
 ) -> JointBound:
-    """Exact joint PCRB with dense matrices, any Q (reference path; ``O((6n)^3)`` per epoch).
+    """Exact joint PCRB with dense matrices, any Q: the full-constellation path with process
+    noise.
+
+    The recursion is Tichavský et al. (1998) for linear(ised) Gaussian dynamics and ranges,
+    ``J_{k+1} = (Phi_k J_k^{-1} Phi_k^T + Q)^{-1} + H_{k+1}^T R^{-1} H_{k+1}``, evaluated in
+    two forms:
+
+    ``method="covariance"`` (default)
+        Information form while the information is singular (a flat prior's first epochs:
+        the Woodbury prediction below, and the singularity test and inverse of
+        :func:`~dyncrb.bounds.pcrb.covariance_bound`, as the ``"information"`` path), then,
+        from the first epoch at which the bound is finite, covariance form: the prediction
+        ``Phi P Phi^T + Q`` is block-diagonal work, ``O(n^2)``, and the update of an epoch's
+        ``m`` ranges is ``P - P H^T (H P H^T + R)^{-1} H P`` (``P H^T`` gathered from the two
+        3-blocks of every range row, a Cholesky of ``m x m``, one triangular solve and one
+        ``syrk``: ``O(n m^2 + n^2 m)``), all in place (:mod:`dyncrb.bounds.dense_kernels`).
+        Under a gauge whose modes ``U`` are exactly unobservable (the rotation about z
+        without stations: every range and the J2 flow are invariant under it) the
+        covariance form carries the projected covariance ``Pi P Pi`` (``Pi = I - U U^T`` at
+        each epoch), which is ``J^+``, the same constrained bound; if the modes are not null
+        in the information at the switch (stations, or x/y rotations with J2) the bound
+        stays in information form (``(Pi J Pi)^+`` is then not the projected covariance).
+    ``method="information"``
+        The reference path: information form at every epoch (Woodbury prediction over the
+        ``3 n``-wide noise, a full inverse per epoch, and for a gauge two dense products with
+        the projector).
 
     ``G_sat`` (6 x r, the same for every satellite and step, e.g.
     :func:`~dyncrb.bounds.pcrb.white_acceleration_factor`) gives the process noise
@@ -395,37 +438,152 @@ def joint_pcrb_dense(
     orthogonal to the gauge modes ``U``, ``(Pi J Pi)^+`` (``= J^+`` when ``U`` is exactly
     unobservable); unlike the sparse path this also accepts weak, not exactly null, modes
     (e.g. ``"rotations"`` with J2: the bound on the constellation's shape).
+
+    Parameters
+    ----------
+    method : {"covariance", "information"}
+        As above.
+    switch_rcond : float
+        The covariance form takes over at the first epoch at which the reciprocal condition
+        number of the (unit-diagonal scaled) information is at least this: the covariance
+        form keeps the error of the inverse it starts from (with Q = 0 nothing forgets it),
+        and that error is about the rounding over this number (1e-6: about 1e-10).
+    keep_final_information : bool
+        Return the last epoch's information in :attr:`JointBound.final_information` (in
+        covariance form one more inverse at the end: ``P^{-1}``, or ``(P + U U^T)^{-1} -
+        U U^T`` under a gauge).
+
+    Returns
+    -------
+    JointBound
+        With ``info``: ``{"method", "covariance_from_epoch", "s_per_epoch"}`` (the epoch at
+        which the covariance form took over, ``None`` if never; seconds per epoch).
+
+    References
+    ----------
+    P. Tichavský, C. H. Muravchik, A. Nehorai, "Posterior Cramér-Rao bounds for
+    discrete-time nonlinear filtering", IEEE Trans. Signal Process. 46 (1998) 1386-1396.
     """
+    if method not in DENSE_METHODS:
+        raise ParameterError(f"method = {method!r} is not one of {', '.join(DENSE_METHODS)}")
     _check_states(model, r_m, v_m_s, Phi)
     n_t, n = r_m.shape[:2]
     links = model.links
     D_meas, L_meas = model.information_blocks(r_m)
     D0 = np.zeros((n, 6, 6)) if J0_diag is None else np.asarray(J0_diag, dtype=float)
-    J = joint_information_dense(D0, np.zeros((links.shape[0], 6, 6)), links)
+    J: FloatArray | None = joint_information_dense(D0, np.zeros((links.shape[0], 6, 6)), links)
     cov = np.full((n_t, n, 6, 6), np.inf)
     singular = np.zeros(n_t, dtype=bool)
     idx = np.arange(n)
+    Q = None if G_sat is None else G_sat @ G_sat.T
+    P: FloatArray | None = None  # the covariance, once the covariance form has taken over
+    U = np.zeros((6 * n, 0))
+    switched: int | None = None
+    projected = False  # covariance form of Pi x (gauge modes exactly null)
+    seconds = np.zeros(n_t)
     for k in range(n_t):
-        if k:
-            J = _predict_dense_blockdiag(J, Phi[k - 1], G_sat)
-        J = J + position_information_dense(D_meas[k], L_meas[k], links)
+        t0 = time.perf_counter()
         U = gauge_modes(r_m[k], v_m_s[k], gauge)
-        if U.shape[1]:
-            # constrained CRB for errors orthogonal to U: (Pi J Pi)^+ = (Pi J Pi + U U^T)^-1
-            # - U U^T; equal to J^+ when U spans null(J)
-            Pi = np.eye(6 * n) - U @ U.T
-            P, sing = covariance_bound(Pi @ J @ Pi + U @ U.T)
-            P = Pi @ P @ Pi if not sing else P
+        if P is None:
+            assert J is not None
+            if k:
+                J = _predict_dense_blockdiag(J, Phi[k - 1], G_sat)
+            J = J + position_information_dense(D_meas[k], L_meas[k], links)
+            if U.shape[1]:
+                # constrained CRB for errors orthogonal to U: (Pi J Pi)^+ = (Pi J Pi + U U^T)^-1
+                # - U U^T; equal to J^+ when U spans null(J)
+                # (the modes are given the weight of a unit-diagonal scaling of J, so that
+                # the test of the scaled matrix's conditioning is about J off the modes)
+                Pi = np.eye(6 * n) - U @ U.T
+                d = np.diagonal(J)
+                w = 1.0 / np.einsum("ir,i->r", U**2, 1.0 / np.where(d > 0, d, 1.0))
+                Pk, sing, rc = covariance_bound_conditioned(Pi @ J @ Pi + (U * w) @ U.T)
+                Pk = Pi @ Pk @ Pi if not sing else Pk
+            else:
+                Pk, sing, rc = covariance_bound_conditioned(J)
+            singular[k] = bool(sing)
+            if not sing:
+                Pb = Pk.reshape(n, 6, n, 6)
+                cov[k] = Pb[idx, :, idx, :]
+                if method == "covariance" and k < n_t - 1 and rc >= switch_rcond:
+                    P, projected = _covariance_start(J, Pk, U, switch_rcond)
+                    if P is not None:
+                        switched = k
+                        J = None
         else:
-            P, sing = covariance_bound(J)
-        singular[k] = bool(sing)
-        if not sing:
-            Pb = P.reshape(n, 6, n, 6)
-            cov[k] = Pb[idx, :, idx, :]
+            congruence_blockdiag(P, Phi[k - 1])
+            if Q is not None:
+                add_diagonal_blocks(P, Q)
+            if projected:
+                project_out(P, U)
+            rows = model.range_rows(k, r_m[k])
+            var = np.where(rows.sat_b >= 0, model.sigma_m**2, model.sigma_gs_m**2)
+            range_update(P, rows.sat_a, rows.sat_b, rows.u, var)
+            cov[k] = _diagonal_blocks(P, None if projected else U)
+        seconds[k] = time.perf_counter() - t0
         if progress is not None:
             progress(k + 1, n_t)
+    final = J
+    if P is not None and keep_final_information:
+        final = np.linalg.inv(P + U @ U.T) - U @ U.T if projected else np.linalg.inv(P)
+        final = 0.5 * (final + final.T)
     return JointBound(t_s=model.t_s, cov=cov, gauge=gauge, singular=singular,
-                      final_information=J)
+                      final_information=final if keep_final_information else None,
+                      info={"method": method, "covariance_from_epoch": switched,
+                            "s_per_epoch": seconds.tolist()})
+
+
+def _covariance_start(J: FloatArray, Pk: FloatArray, U: FloatArray, switch_rcond: float
+                      ) -> tuple[FloatArray | None, bool]:
+    """The covariance with which the covariance form takes over from the information form
+    at an epoch whose bound ``Pk`` is finite and accurate, and whether it is the projected
+    one.
+
+    Without a gauge: ``J^{-1}`` (= ``Pk``).  With gauge modes ``U`` null in ``J``: the
+    projected covariance ``Pi J^+ Pi`` (= ``Pk``), carried projected.  With modes that are
+    not null (stations, a finite prior, weak x/y rotations): the full ``J^{-1}`` if ``J`` is
+    well enough conditioned (the constrained bound is then the conditional covariance
+    ``P - P U (U^T P U)^{-1} U^T P``, :func:`_diagonal_blocks`), else ``None`` (stay in
+    information form).
+    """
+    if U.shape[1] and _modes_null(J, U):
+        P = np.ascontiguousarray(Pk)
+        symmetrise_from_upper(P)
+        return P, True
+    if U.shape[1]:
+        Pf, sing, rc = covariance_bound_conditioned(J)
+        if sing or rc < switch_rcond:
+            return None, False
+        return np.ascontiguousarray(Pf), False
+    P = np.ascontiguousarray(Pk)
+    symmetrise_from_upper(P)
+    return P, False
+
+
+def _diagonal_blocks(P: FloatArray, U: FloatArray | None) -> FloatArray:
+    """The satellites' 6 x 6 diagonal blocks (n, 6, 6) of ``P``, or, with modes ``U``, of the
+    conditional covariance ``P - P U (U^T P U)^{-1} U^T P`` (the bound on the error
+    orthogonal to ``U``, ``(Pi J Pi)^+``, for a full-rank ``J = P^{-1}``)."""
+    n = P.shape[0] // 6
+    idx = np.arange(n)
+    out = P.reshape(n, 6, n, 6)[idx, :, idx, :].copy()
+    if U is None or U.shape[1] == 0:
+        return out
+    PU = P @ U
+    W = np.linalg.solve(U.T @ PU, PU.T).T  # P U (U^T P U)^-1, (6n, r)
+    a, b = PU.reshape(n, 6, -1), W.reshape(n, 6, -1)
+    return out - b @ np.swapaxes(a, -1, -2)
+
+
+def _modes_null(J: FloatArray, U: FloatArray, rtol: float = 1e-9) -> bool:
+    """Whether the gauge modes ``U`` are (numerically) null in ``J``: ``|U^T J U|`` below
+    ``rtol`` times the largest diagonal entry of ``J`` in the modes' own scaling (the
+    information each mode would have if its components were independent)."""
+    if U.shape[1] == 0:
+        return True
+    own = np.einsum("ir,i,ir->r", U, np.diagonal(J), U)
+    along = np.abs(np.diagonal(U.T @ (J @ U)))
+    return bool(np.all(along <= rtol * own))
 
 
 def _predict_dense_blockdiag(J: FloatArray, Phi: FloatArray | None, G_sat: FloatArray | None
@@ -459,6 +617,7 @@ def _predict_dense_blockdiag(J: FloatArray, Phi: FloatArray | None, G_sat: Float
 
 
 __all__ = [
+    "DENSE_METHODS",
     "GAUGES",
     "JointBound",
     "gauge_modes",

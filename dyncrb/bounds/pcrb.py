@@ -44,6 +44,8 @@ constellation: ``J`` of shape (..., d, d).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from dyncrb._typing import FloatArray
@@ -263,7 +265,18 @@ def covariance_bound(J: FloatArray, *, rcond: float = 1e-12) -> tuple[FloatArray
     return P_out.reshape(J.shape), s_out.reshape(J.shape[:-2])
 
 
-def _covariance_block(J: FloatArray, rcond: float) -> tuple[FloatArray, FloatArray]:
+def covariance_bound_conditioned(J: FloatArray, *, rcond: float = 1e-12
+                                 ) -> tuple[FloatArray, bool, float]:
+    """:func:`covariance_bound` of one large matrix (d > 8), with the reciprocal condition
+    number of its unit-diagonal scaling (smallest over largest eigenvalue; 0 if singular):
+    the inverse is accurate to about the rounding divided by it."""
+    P, singular, w = _covariance_block(np.asarray(J, dtype=float), rcond, with_eigenvalues=True)
+    rc = 0.0 if bool(singular) or w is None else float(w[0] / w[-1])
+    return P, bool(singular), rc
+
+
+def _covariance_block(J: FloatArray, rcond: float, with_eigenvalues: bool = False
+                      ) -> Any:
     """:func:`covariance_bound` on one block of matrices (..., d, d)."""
     dim = J.shape[-1]
     J = _sym(J)
@@ -282,11 +295,14 @@ def _covariance_block(J: FloatArray, rcond: float) -> tuple[FloatArray, FloatArr
         Pi = np.linalg.inv(np.where(singular[..., None, None], eye, Js))
     P = _sym(Pi) * s[..., :, None] * s[..., None, :]
     P = np.where(singular[..., None, None], np.inf, P)
+    if with_eigenvalues:
+        return P, singular, (w if dim > 8 else None)
     return P, singular
 
 
 __all__ = [
     "covariance_bound",
+    "covariance_bound_conditioned",
     "information_from_covariance",
     "noise_factor",
     "pcrb_information",

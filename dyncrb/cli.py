@@ -193,6 +193,11 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="time step of the sub-constellation runs [s] (default 60)")
     sd.add_argument("--gauge-on", choices=("full", "sub", "none"), default="full",
                     help="where to run the eigen-analysis (default: full constellation)")
+    sd.add_argument("--dense-q", type=float, nargs="+", default=None, metavar="Q_M2_S3",
+                    help="q values of the dense joint runs (default: all of --q)")
+    sd.add_argument("--dense-cases", nargs="+", choices=("anchored", "anchorless"),
+                    default=["anchored", "anchorless"],
+                    help="cases of the dense joint runs (default: both)")
     sd.add_argument("--quick", action="store_true",
                     help="120 s steps, 4-plane sub-constellation at 240 s, gauge on the sub")
     sd.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -398,7 +403,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     res = run_static_vs_dynamic(sc, orbits=args.orbits, q_values=tuple(args.q),
                                 dense_planes=planes, dense_step_s=step_sub,
-                                gauge_analysis_on=gauge_on, progress=not args.quiet)
+                                gauge_analysis_on=gauge_on, progress=not args.quiet,
+                                dense_q_values=None if args.dense_q is None
+                                else tuple(args.dense_q),
+                                dense_cases=tuple(args.dense_cases),
+                                checkpoint_dir=out / "checkpoints")
     summary = static_vs_dynamic_summary(res, sc)
     summary["runtime_s"] = time.perf_counter() - t0
     _write_json(out / "summary.json", summary)

@@ -19,9 +19,11 @@ All bounds use a flat prior (no information at t = 0) and ``sqrt(tr P_pos)`` [m]
 
 from __future__ import annotations
 
+import resource
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -77,6 +79,9 @@ def run_static_vs_dynamic(
     dense_step_s: float = 60.0,
     gauge_analysis_on: str = "full",
     progress: bool = True,
+    dense_q_values: tuple[float, ...] | None = None,
+    dense_cases: tuple[str, ...] = ("anchored", "anchorless"),
+    checkpoint_dir: Path | None = None,
 ) -> StaticVsDynamic:
     """Run the static-vs-dynamic comparison (see the module docstring).
 
@@ -97,10 +102,26 @@ def run_static_vs_dynamic(
         a 6n x 6n matrix: about a minute for Starlink), the sub-constellation, or nowhere.
     progress : bool
         Print progress to stderr.
+    dense_q_values : tuple of float, optional
+        The ``q`` of the dense joint runs (default: ``q_values``); each must be in
+        ``q_values`` (the per-satellite bound beside it).
+    dense_cases : tuple of {"anchored", "anchorless"}
+        The cases of the dense joint runs.
+    checkpoint_dir : Path, optional
+        Where each dense run keeps its checkpoint (``dense_q<q>_<case>.npz``, every 20
+        epochs): an interrupted study rerun with the same folder resumes them.
     """
     check_range("orbits", orbits, low=0.0, low_inclusive=False, high=20.0)
     for q in q_values:
         check_range("q_m2_s3", q, low=0.0, high=1.0, unit="m^2/s^3")
+    dense_q = tuple(q_values) if dense_q_values is None else tuple(dense_q_values)
+    for q in dense_q:
+        if q not in q_values:
+            raise ParameterError(f"dense q = {q:g} is not one of the study's q values "
+                                 f"({', '.join(f'{v:g}' for v in q_values)})")
+    for c in dense_cases:
+        if c not in ("anchored", "anchorless"):
+            raise ParameterError(f"dense case {c!r} is not one of anchored, anchorless")
     if len(scenario.shells) != 1:
         raise ParameterError("the static-vs-dynamic study needs a single-shell scenario")
     P = scenario.shells[0].n_planes
@@ -160,22 +181,31 @@ def run_static_vs_dynamic(
                for q in q_values}
     sub_joint: dict[float, dict[str, FloatArray]] = {}
     sub_final = None
+    dense_s: list[float] = []
+    dense_singular: dict[str, int] = {}
     with st.stage(f"joint PCRB, dense, sub-constellation of {n_sub} satellites, "
-                  f"{t_sub.size} epochs, {len(q_values)} q values x 2"):
+                  f"{t_sub.size} epochs, {len(dense_q)} q values x {len(dense_cases)}"):
         t0 = time.perf_counter()
-        for q in q_values:
+        for q in dense_q:
             G = white_acceleration_factor(dt_sub, q) if q > 0 else None
-            a = joint_pcrb_dense(sub["anchored"], r_sub, v_sub, Phi_sub, G_sat=G,
-                                 progress=_epoch_reporter(progress, q, "anchored", t0))
-            b = joint_pcrb_dense(sub["anchorless"], r_sub, v_sub, Phi_sub, G_sat=G,
-                                 gauge="rotation_z",
-                                 progress=_epoch_reporter(progress, q, "anchorless", t0))
-            sub_joint[q] = {"anchored": a.position_rcrb_m(), "anchorless": b.position_rcrb_m()}
-            if q == 0.0:
-                sub_final = b.final_information
+            sub_joint[q] = {}
+            for case in dense_cases:
+                ck = (None if checkpoint_dir is None
+                      else Path(checkpoint_dir) / f"dense_q{q:g}_{case}.npz")
+                jb = joint_pcrb_dense(sub[case], r_sub, v_sub, Phi_sub, G_sat=G,
+                                      gauge="rotation_z" if case == "anchorless" else "none",
+                                      progress=_epoch_reporter(progress, q, case, t0),
+                                      checkpoint=ck)
+                sub_joint[q][case] = jb.position_rcrb_m()
+                finite = np.flatnonzero(~jb.singular)
+                sec = np.asarray(jb.info["s_per_epoch"])
+                dense_s.extend(sec[finite[3:]].tolist())
+                dense_singular[f"{q:g}/{case}"] = int(jb.singular.sum())
+                if q == 0.0 and case == "anchorless":
+                    sub_final = jb.final_information
         timings["sub_joint_dense_s"] = time.perf_counter() - t0
-        timings["sub_joint_dense_per_epoch_s"] = timings["sub_joint_dense_s"] / (
-            2 * len(q_values) * t_sub.size)
+        timings["sub_joint_dense_per_epoch_s"] = timings["sub_joint_dense_s"] / max(
+            1, len(dense_cases) * len(dense_q) * t_sub.size)
     gauge: dict[str, Any] = {}
     with st.stage(f"gauge analysis ({gauge_analysis_on})"):
         if gauge_analysis_on == "full" and final_info is not None:
@@ -189,6 +219,11 @@ def run_static_vs_dynamic(
     info = {"n_sats": const.n_sats, "n_epochs": int(t.size), "step_s": step,
             "orbits": orbits, "q_values_m2_s3": list(q_values), "n_sub_sats": n_sub,
             "sub_step_s": dt_sub, "sub_epochs": int(t_sub.size), "timings_s": timings,
+            "dense_q_values_m2_s3": list(dense_q), "dense_cases": list(dense_cases),
+            # the median over the epochs at which the bound is finite, after the first three
+            "dense_s_per_epoch": float(np.median(dense_s)) if dense_s else None,
+            "dense_singular_epochs": dense_singular,
+            "dense_peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2,
             "stage_timings_s": st.timings_s}
     return StaticVsDynamic(t_s=t, instantaneous=inst, per_satellite=per_sat, joint_q0=joint0,
                            sub_t_s=t_sub, sub_per_satellite=sub_per, sub_joint=sub_joint,
@@ -241,11 +276,11 @@ def static_vs_dynamic_summary(res: StaticVsDynamic, scenario: Scenario) -> dict[
             "n_sats": res.info["n_sub_sats"], "step_s": res.info["sub_step_s"],
             "per_satellite_pcrb": {f"{q:g}": {k: _final_stats(res.sub_per_satellite[q][k])
                                               for k in cases} for q in res.sub_per_satellite},
-            "joint_pcrb": {f"{q:g}": {k: _final_stats(res.sub_joint[q][k]) for k in cases}
+            "joint_pcrb": {f"{q:g}": {k: _final_stats(v) for k, v in res.sub_joint[q].items()}
                            for q in res.sub_joint},
             "joint_over_per_satellite": {
-                f"{q:g}": {k: _ratio(res.sub_joint[q][k], res.sub_per_satellite[q][k])
-                           for k in cases} for q in res.sub_joint},
+                f"{q:g}": {k: _ratio(v, res.sub_per_satellite[q][k])
+                           for k, v in res.sub_joint[q].items()} for q in res.sub_joint},
         },
         "instantaneous_over_per_satellite_pcrb_q0": {
             k: float(np.mean(res.instantaneous[k][-1]) / np.mean(res.per_satellite[0.0][k][-1]))

@@ -56,6 +56,40 @@ def test_joint_dominates_per_satellite_everywhere(small):
         assert np.all(j[ok] >= p[ok] * (1 - 1e-9))
 
 
+def test_dense_runs_chosen_checkpointed_and_timed(small, tmp_path):
+    # the dense joint runs of a chosen q and case, with checkpoints that a rerun reuses
+    sc, res_all = small
+    kw = {"orbits": 0.5, "q_values": (0.0, 1e-8), "dense_planes": 3, "dense_step_s": 120.0,
+          "gauge_analysis_on": "none", "progress": False, "dense_q_values": (1e-8,),
+          "dense_cases": ("anchored",), "checkpoint_dir": tmp_path}
+    res = run_static_vs_dynamic(sc, **kw)
+    assert list(res.sub_joint) == [1e-8]
+    assert list(res.sub_joint[1e-8]) == ["anchored"]
+    np.testing.assert_allclose(res.sub_joint[1e-8]["anchored"],
+                               res_all.sub_joint[1e-8]["anchored"], rtol=1e-9)
+    assert (tmp_path / "dense_q1e-08_anchored.npz").exists()
+    info = res.info
+    assert info["dense_s_per_epoch"] > 0
+    assert set(info["dense_singular_epochs"]) == {"1e-08/anchored"}
+    assert info["dense_singular_epochs"]["1e-08/anchored"] >= 1  # a flat prior
+    assert info["dense_peak_rss_gb"] > 0
+    s = static_vs_dynamic_summary(res, sc)
+    json.dumps(s, allow_nan=False)
+    assert set(s["sub_constellation"]["joint_pcrb"]["1e-08"]) == {"anchored"}
+    again = run_static_vs_dynamic(sc, **kw)  # from the finished checkpoint
+    np.testing.assert_array_equal(again.sub_joint[1e-8]["anchored"],
+                                  res.sub_joint[1e-8]["anchored"])
+
+
+def test_dense_q_must_be_a_study_q(small):
+    from dyncrb._validation import ParameterError
+
+    sc, _ = small
+    with pytest.raises(ParameterError, match="dense q = 1e-06"):
+        run_static_vs_dynamic(sc, orbits=0.5, q_values=(0.0,), dense_q_values=(1e-6,),
+                              progress=False)
+
+
 @pytest.mark.slow
 def test_study_cli_quick_on_starlink(tmp_path):
     out = tmp_path / "sd"

@@ -246,3 +246,34 @@ def test_dense_method_is_checked(case):
     _, _, tr, Phi, model = case
     with pytest.raises(ParameterError, match="method = 'bogus'"):
         joint_pcrb_dense(model, tr.r_m, tr.v_m_s, Phi, method="bogus")
+
+
+@pytest.mark.parametrize("interrupt_at", [4, 20])  # in the information form, in the covariance
+def test_dense_checkpoint_resumes_an_interrupted_run(case, stations, tmp_path, interrupt_at):
+    _, _, tr, Phi, _ = case
+    G = white_acceleration_factor(60.0, 1e-6)
+    args = (stations, tr.r_m, tr.v_m_s, Phi)
+    whole = joint_pcrb_dense(*args, G_sat=G)
+    assert 4 < whole.info["covariance_from_epoch"] < 20
+    path = tmp_path / "bound.npz"
+
+    def stop(k, n):
+        if k == interrupt_at:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        joint_pcrb_dense(*args, G_sat=G, checkpoint=path, checkpoint_every=3, progress=stop)
+    assert path.exists()
+    done = []
+    resumed = joint_pcrb_dense(*args, G_sat=G, checkpoint=path, checkpoint_every=3,
+                               progress=lambda k, n: done.append(k))
+    assert done[0] == 3 * (interrupt_at // 3) + 1  # nothing finished was computed again
+    assert_allclose(resumed.cov, whole.cov, rtol=1e-12)
+    assert resumed.info["covariance_from_epoch"] == whole.info["covariance_from_epoch"]
+    assert_allclose(resumed.final_information, whole.final_information, rtol=1e-12)
+    # a finished run returns from its checkpoint; other inputs are refused
+    again = joint_pcrb_dense(*args, G_sat=G, checkpoint=path, progress=lambda k, n: done.append(-k))
+    assert all(d > 0 for d in done)  # no epoch was computed again
+    assert_allclose(again.cov, whole.cov, rtol=1e-12)
+    with pytest.raises(ParameterError, match="other inputs"):
+        joint_pcrb_dense(*args, G_sat=2.0 * G, checkpoint=path)

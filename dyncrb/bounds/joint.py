@@ -28,15 +28,18 @@ form, ``O((6n)^2 m)`` per epoch), for sub-constellations or coarse epochs.
 
 from __future__ import annotations
 
+import hashlib
+import os
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy.linalg import qr, solve_triangular
 
 from dyncrb._typing import BoolArray, FloatArray, IntArray
-from dyncrb._validation import ParameterError
+from dyncrb._validation import ParameterError, check_int
 from dyncrb.bounds.banded import CyclicBlockTridiagonal, NotPositiveDefiniteError
 from dyncrb.bounds.dense_kernels import (
     add_diagonal_blocks,
@@ -403,6 +406,8 @@ def joint_pcrb_dense(
     method: str = "covariance",
     keep_final_information: bool = True,
     switch_rcond: float = 1e-6,
+    checkpoint: str | Path | None = None,
+    checkpoint_every: int = 20,
 ) -> JointBound:
     """Exact joint PCRB with dense matrices, any Q: the full-constellation path with process
     noise.
@@ -448,6 +453,13 @@ def joint_pcrb_dense(
         number of the (unit-diagonal scaled) information is at least this: the covariance
         form keeps the error of the inverse it starts from (with Q = 0 nothing forgets it),
         and that error is about the rounding over this number (1e-6: about 1e-10).
+    checkpoint : path, optional
+        A file (``.npz``) to which the run writes its state every ``checkpoint_every``
+        epochs and at the end (atomically: a partial file renamed over it).  A run given an
+        existing checkpoint of the same inputs resumes after its last epoch (a finished one
+        returns at once); one of other inputs is refused (:class:`ParameterError`).
+    checkpoint_every : int
+        Epochs between checkpoints (>= 1).
     keep_final_information : bool
         Return the last epoch's information in :attr:`JointBound.final_information` (in
         covariance form one more inverse at the end: ``P^{-1}``, or ``(P + U U^T)^{-1} -
@@ -481,7 +493,25 @@ def joint_pcrb_dense(
     switched: int | None = None
     projected = False  # covariance form of Pi x (gauge modes exactly null)
     seconds = np.zeros(n_t)
-    for k in range(n_t):
+    start = 0
+    ck = None
+    if checkpoint is not None:
+        check_int("checkpoint_every", checkpoint_every, low=1)
+        ck = _Checkpoint(Path(checkpoint), _inputs_key(
+            model, r_m, v_m_s, Phi, G_sat, D0, gauge, method, switch_rcond))
+        state = ck.load()
+        if state is not None:
+            start = int(state["k"]) + 1
+            cov[:start] = state["cov"]
+            singular[:start] = state["singular"]
+            seconds[:start] = state["seconds"]
+            switched = None if int(state["switched"]) < 0 else int(state["switched"])
+            projected = bool(state["projected"])
+            if switched is None:
+                J, P = state["matrix"], None
+            else:
+                J, P = None, state["matrix"]
+    for k in range(start, n_t):
         t0 = time.perf_counter()
         U = gauge_modes(r_m[k], v_m_s[k], gauge)
         if P is None:
@@ -521,8 +551,13 @@ def joint_pcrb_dense(
             range_update(P, rows.sat_a, rows.sat_b, rows.u, var)
             cov[k] = _diagonal_blocks(P, None if projected else U)
         seconds[k] = time.perf_counter() - t0
+        if ck is not None and ((k + 1) % checkpoint_every == 0 or k == n_t - 1):
+            ck.save(k=k, cov=cov[:k + 1], singular=singular[:k + 1], seconds=seconds[:k + 1],
+                    switched=-1 if switched is None else switched, projected=projected,
+                    matrix=J if P is None else P)
         if progress is not None:
             progress(k + 1, n_t)
+    U = gauge_modes(r_m[-1], v_m_s[-1], gauge)
     final = J
     if P is not None and keep_final_information:
         final = np.linalg.inv(P + U @ U.T) - U @ U.T if projected else np.linalg.inv(P)
@@ -531,6 +566,49 @@ def joint_pcrb_dense(
                       final_information=final if keep_final_information else None,
                       info={"method": method, "covariance_from_epoch": switched,
                             "s_per_epoch": seconds.tolist()})
+
+
+def _inputs_key(model: RangeModel, r_m: FloatArray, v_m_s: FloatArray, Phi: FloatArray,
+                G_sat: FloatArray | None, D0: FloatArray, gauge: str, method: str,
+                switch_rcond: float) -> str:
+    """A digest of everything a dense joint bound depends on (the checkpoint's key)."""
+    h = hashlib.sha1()
+    for a in (r_m, v_m_s, Phi, D0, model.links, model.link_active, model.gs_t, model.gs_sat,
+              model.gs_idx, model.r_gs_m, np.zeros(0) if G_sat is None else G_sat):
+        arr = np.ascontiguousarray(a)
+        h.update(str((arr.dtype.str, arr.shape)).encode())
+        h.update(arr.tobytes())
+    h.update(repr((gauge, method, switch_rcond, model.sigma_m, model.sigma_gs_m)).encode())
+    return h.hexdigest()
+
+
+class _Checkpoint:
+    """State of a dense joint-bound run in one ``.npz`` file, written atomically."""
+
+    def __init__(self, path: Path, key: str) -> None:
+        self.path, self.key = path, key
+
+    def load(self) -> dict[str, Any] | None:
+        if not self.path.exists():
+            return None
+        try:
+            with np.load(self.path, allow_pickle=False) as z:
+                state = {name: z[name] for name in z.files}
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"checkpoint {self.path} cannot be read ({exc}); remove it "
+                                 "to start again") from None
+        if str(state.get("key")) != self.key:
+            raise ParameterError(f"checkpoint {self.path} was written for other inputs "
+                                 "(scenario, states, noise, prior, gauge or method); remove it "
+                                 "or give another path")
+        return state
+
+    def save(self, **state: Any) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(self.path.name + ".partial")
+        with open(tmp, "wb") as f:
+            np.savez(f, key=np.array(self.key), **state)
+        os.replace(tmp, self.path)
 
 
 def _covariance_start(J: FloatArray, Pk: FloatArray, U: FloatArray, switch_rcond: float

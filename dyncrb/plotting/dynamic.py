@@ -103,9 +103,11 @@ def render_static_vs_dynamic_figures(res: Any, out_dir: str | Path, *, dpi: int 
               for case in ("anchored", "anchorless") if 0.0 in res.per_satellite}
     plot_ratio_vs_time(ax, res.t_s, ratios, title="How optimistic is 'neighbours known'?")
     for q, d in res.sub_joint.items():
-        ax.plot(res.sub_t_s / 60.0, _finite_mean(d["anchored"])
-                / _finite_mean(res.sub_per_satellite[q]["anchored"]), linestyle="--",
-                label=f"anchored, sub-constellation, q = {q:g}")
+        for case, joint in d.items():
+            ax.plot(res.sub_t_s / 60.0, _finite_mean(joint)
+                    / _finite_mean(res.sub_per_satellite[q][case]),
+                    linestyle="--" if case == "anchored" else ":",
+                    label=f"{case}, dense joint, q = {q:g}")
     ax.legend(fontsize="x-small")
     p = out / "joint_over_per_satellite.png"
     fig.savefig(p, dpi=dpi, bbox_inches="tight")

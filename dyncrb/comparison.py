@@ -183,6 +183,7 @@ def run_static_vs_dynamic(
     sub_final = None
     dense_s: list[float] = []
     dense_singular: dict[str, int] = {}
+    dense_switch: dict[str, int | None] = {}
     with st.stage(f"joint PCRB, dense, sub-constellation of {n_sub} satellites, "
                   f"{t_sub.size} epochs, {len(dense_q)} q values x {len(dense_cases)}"):
         t0 = time.perf_counter()
@@ -201,6 +202,7 @@ def run_static_vs_dynamic(
                 sec = np.asarray(jb.info["s_per_epoch"])
                 dense_s.extend(sec[finite[3:]].tolist())
                 dense_singular[f"{q:g}/{case}"] = int(jb.singular.sum())
+                dense_switch[f"{q:g}/{case}"] = jb.info["covariance_from_epoch"]
                 if q == 0.0 and case == "anchorless":
                     sub_final = jb.final_information
         timings["sub_joint_dense_s"] = time.perf_counter() - t0
@@ -223,6 +225,7 @@ def run_static_vs_dynamic(
             # the median over the epochs at which the bound is finite, after the first three
             "dense_s_per_epoch": float(np.median(dense_s)) if dense_s else None,
             "dense_singular_epochs": dense_singular,
+            "dense_covariance_from_epoch": dense_switch,
             "dense_peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2,
             "stage_timings_s": st.timings_s}
     return StaticVsDynamic(t_s=t, instantaneous=inst, per_satellite=per_sat, joint_q0=joint0,

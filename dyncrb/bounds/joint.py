@@ -468,8 +468,10 @@ def joint_pcrb_dense(
     Returns
     -------
     JointBound
-        With ``info``: ``{"method", "covariance_from_epoch", "s_per_epoch"}`` (the epoch at
-        which the covariance form took over, ``None`` if never; seconds per epoch).
+        With ``info``: ``{"method", "covariance_from_epoch", "s_per_epoch",
+        "rcond_per_epoch"}`` (the epoch at which the covariance form took over, ``None`` if
+        never; seconds per epoch; the reciprocal condition number of the scaled information
+        at the information-form epochs, ``None`` at the others).
 
     References
     ----------
@@ -493,6 +495,7 @@ def joint_pcrb_dense(
     switched: int | None = None
     projected = False  # covariance form of Pi x (gauge modes exactly null)
     seconds = np.zeros(n_t)
+    rconds = np.full(n_t, np.nan)  # of the information-form epochs
     start = 0
     ck = None
     if checkpoint is not None:
@@ -505,6 +508,7 @@ def joint_pcrb_dense(
             cov[:start] = state["cov"]
             singular[:start] = state["singular"]
             seconds[:start] = state["seconds"]
+            rconds[:start] = state["rconds"]
             switched = None if int(state["switched"]) < 0 else int(state["switched"])
             projected = bool(state["projected"])
             if switched is None:
@@ -532,6 +536,7 @@ def joint_pcrb_dense(
             else:
                 Pk, sing, rc = covariance_bound_conditioned(J)
             singular[k] = bool(sing)
+            rconds[k] = rc
             if not sing:
                 Pb = Pk.reshape(n, 6, n, 6)
                 cov[k] = Pb[idx, :, idx, :]
@@ -553,6 +558,7 @@ def joint_pcrb_dense(
         seconds[k] = time.perf_counter() - t0
         if ck is not None and ((k + 1) % checkpoint_every == 0 or k == n_t - 1):
             ck.save(k=k, cov=cov[:k + 1], singular=singular[:k + 1], seconds=seconds[:k + 1],
+                    rconds=rconds[:k + 1],
                     switched=-1 if switched is None else switched, projected=projected,
                     matrix=J if P is None else P)
         if progress is not None:
@@ -565,7 +571,9 @@ def joint_pcrb_dense(
     return JointBound(t_s=model.t_s, cov=cov, gauge=gauge, singular=singular,
                       final_information=final if keep_final_information else None,
                       info={"method": method, "covariance_from_epoch": switched,
-                            "s_per_epoch": seconds.tolist()})
+                            "s_per_epoch": seconds.tolist(),
+                            "rcond_per_epoch": [None if np.isnan(x) else float(x)
+                                                for x in rconds]})
 
 
 def _inputs_key(model: RangeModel, r_m: FloatArray, v_m_s: FloatArray, Phi: FloatArray,

@@ -203,6 +203,31 @@ def test_covariance_form_equals_information_form_anchored(case, stations, q, pri
                                rtol=0, atol=1e-7 * np.abs(ref.final_information).max())
 
 
+@pytest.mark.parametrize("q", [0.0, 1e-6])
+def test_covariance_form_of_the_anchorless_relative_bound(q):
+    # without stations the rotation about z is exactly unobservable with J2; the covariance
+    # form carries the projected covariance, J^+.  The information stays ill conditioned
+    # (weak x/y rotations), so the reference is accurate only to the rounding over its
+    # condition: the two forms must agree as well as the reference agrees with itself when
+    # the satellites are numbered in another order
+    _, _, tr, Phi, model = _case(j2=1.08262668e-3)
+    G = white_acceleration_factor(60.0, q) if q else None
+    kw = {"G_sat": G, "gauge": "rotation_z"}
+    ref = joint_pcrb_dense(model, tr.r_m, tr.v_m_s, Phi, method="information", **kw)
+    fast = joint_pcrb_dense(model, tr.r_m, tr.v_m_s, Phi, **kw)
+    k0 = fast.info["covariance_from_epoch"]
+    assert k0 is not None
+    perm = np.random.default_rng(1).permutation(model.n_sats)
+    back = np.argsort(perm)
+    other = joint_pcrb_dense(model.subset(sats=perm), tr.r_m[:, perm], tr.v_m_s[:, perm],
+                             Phi[:, perm], method="information", **kw)
+    ra, rf = ref.position_rcrb_m()[k0:], fast.position_rcrb_m()[k0:]
+    ro = other.position_rcrb_m()[k0:, back]
+    self_noise = np.max(np.abs(ro - ra) / ra)
+    assert np.max(np.abs(rf - ra) / ra) <= 3.0 * max(self_noise, 1e-12)
+    assert np.max(np.abs(rf[-1] - ra[-1]) / ra[-1]) < 1e-5
+
+
 def test_dense_kernels_against_numpy():
     from dyncrb.bounds import dense_kernels as K
 

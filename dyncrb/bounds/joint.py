@@ -391,6 +391,8 @@ def position_information_dense(D: FloatArray, L: FloatArray, links: IntArray) ->
 
 
 DENSE_METHODS = ("covariance", "information")
+SWITCH_RCOND = 1e-6
+SWITCH_RCOND_PROJECTED = 1e-12
 
 
 def joint_pcrb_dense(
@@ -405,7 +407,7 @@ def joint_pcrb_dense(
     progress: Any = None,
     method: str = "covariance",
     keep_final_information: bool = True,
-    switch_rcond: float = 1e-6,
+    switch_rcond: float | None = None,
     checkpoint: str | Path | None = None,
     checkpoint_every: int = 20,
 ) -> JointBound:
@@ -448,11 +450,18 @@ def joint_pcrb_dense(
     ----------
     method : {"covariance", "information"}
         As above.
-    switch_rcond : float
+    switch_rcond : float, optional
         The covariance form takes over at the first epoch at which the reciprocal condition
-        number of the (unit-diagonal scaled) information is at least this: the covariance
+        number of the (unit-diagonal scaled) information is at least this.  The covariance
         form keeps the error of the inverse it starts from (with Q = 0 nothing forgets it),
-        and that error is about the rounding over this number (1e-6: about 1e-10).
+        about the rounding over this number.  Default :data:`SWITCH_RCOND` (1e-6: about
+        1e-10), where the information becomes well conditioned (stations); for exactly null
+        gauge modes :data:`SWITCH_RCOND_PROJECTED` (1e-12): the anchorless information stays
+        ill conditioned (weak x/y rotations with J2, reciprocal condition 1e-12 ... 5e-10 over
+        the first 25 minutes of Walker 12 x 10), so the information form itself is only
+        accurate to the rounding over that, and the covariance form started there agrees
+        with it as well as it agrees with itself for another ordering of the satellites
+        (measured, and tested).
     checkpoint : path, optional
         A file (``.npz``) to which the run writes its state every ``checkpoint_every``
         epochs and at the end (atomically: a partial file renamed over it).  A run given an
@@ -540,8 +549,11 @@ def joint_pcrb_dense(
             if not sing:
                 Pb = Pk.reshape(n, 6, n, 6)
                 cov[k] = Pb[idx, :, idx, :]
-                if method == "covariance" and k < n_t - 1 and rc >= switch_rcond:
-                    P, projected = _covariance_start(J, Pk, U, switch_rcond)
+                null = bool(U.shape[1]) and _modes_null(J, U)
+                need = (switch_rcond if switch_rcond is not None
+                        else (SWITCH_RCOND_PROJECTED if null else SWITCH_RCOND))
+                if method == "covariance" and k < n_t - 1 and rc >= need:
+                    P, projected = _covariance_start(J, Pk, U, need, null)
                     if P is not None:
                         switched = k
                         J = None
@@ -619,8 +631,8 @@ class _Checkpoint:
         os.replace(tmp, self.path)
 
 
-def _covariance_start(J: FloatArray, Pk: FloatArray, U: FloatArray, switch_rcond: float
-                      ) -> tuple[FloatArray | None, bool]:
+def _covariance_start(J: FloatArray, Pk: FloatArray, U: FloatArray, switch_rcond: float,
+                      null: bool) -> tuple[FloatArray | None, bool]:
     """The covariance with which the covariance form takes over from the information form
     at an epoch whose bound ``Pk`` is finite and accurate, and whether it is the projected
     one.
@@ -632,7 +644,7 @@ def _covariance_start(J: FloatArray, Pk: FloatArray, U: FloatArray, switch_rcond
     ``P - P U (U^T P U)^{-1} U^T P``, :func:`_diagonal_blocks`), else ``None`` (stay in
     information form).
     """
-    if U.shape[1] and _modes_null(J, U):
+    if null:
         P = np.ascontiguousarray(Pk)
         symmetrise_from_upper(P)
         return P, True
@@ -705,6 +717,8 @@ def _predict_dense_blockdiag(J: FloatArray, Phi: FloatArray | None, G_sat: Float
 __all__ = [
     "DENSE_METHODS",
     "GAUGES",
+    "SWITCH_RCOND",
+    "SWITCH_RCOND_PROJECTED",
     "JointBound",
     "gauge_modes",
     "joint_information_dense",

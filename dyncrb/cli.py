@@ -142,6 +142,11 @@ def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--t-nees-s", type=float, default=None,
                    help="start of the ANEES window [s] (default: --t-converged-s)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figure")
+    p.add_argument("--bound-cache", type=Path, default=None, metavar="DIR",
+                   help="where bounds are cached by what they depend on (default: "
+                   "$DYNCRB_CACHE_DIR, else ~/.cache/dyncrb/bounds)")
+    p.add_argument("--no-bound-cache", action="store_true",
+                   help="compute the bounds without the cache")
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
@@ -463,8 +468,11 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         rounds=args.rounds, mp_solver=args.mp_solver, replicas=args.replicas,
         message_loss=args.message_loss,
         t_converged_s=args.t_converged_s, t_nees_s=args.t_nees_s)
+    cache: Path | bool | None = (None if args.no_bound_cache
+                                 else args.bound_cache if args.bound_cache is not None else True)
     s = run_montecarlo(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
-                       progress=not args.quiet, figures=not args.no_figures)
+                       progress=not args.quiet, figures=not args.no_figures,
+                       bound_cache=cache)
     print(format_montecarlo_summary(s))
     print(f"wrote {args.out / 'summary.json'}")
     return 1 if s.get("failure", {}).get("flag") else 0

@@ -17,6 +17,15 @@ _STATIONS_LINE = 'stations = "starlink_ground_stations_2022.csv"'
 _STATIONS_CSV = models_dir() / "starlink_ground_stations_2022.csv"
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _bound_cache_in_a_temporary_folder(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """The Monte Carlo bound cache of the test session (CLI subprocesses inherit it), not the
+    user's ``~/.cache``."""
+    import os
+
+    os.environ["DYNCRB_CACHE_DIR"] = str(tmp_path_factory.mktemp("bound_cache"))
+
+
 def _scenario_text(*replacements: tuple[str, str], stations: str | Path = _STATIONS_CSV) -> str:
     """The built-in scenario with its stations CSV given as ``stations`` (by default the bundled
     file by absolute path) and each ``(old, new)`` edit applied; every ``old`` must be unique."""

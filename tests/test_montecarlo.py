@@ -42,6 +42,38 @@ def test_resume_recomputes_only_missing_trials_and_gives_the_same_summary(small_
         np.testing.assert_array_equal(f["pos_err2"], g["pos_err2"])
 
 
+def test_bounds_are_cached_by_what_they_depend_on(small_config, tmp_path, monkeypatch):
+    # another estimator (or seed, or trial count) reuses the bounds; another q does not
+    from dyncrb.montecarlo import bounds as B
+
+    calls = []
+    real = B.compute_bounds
+
+    def counting(pb, names, **kw):
+        calls.append((pb.config.estimator, pb.config.q_m2_s3, names))
+        return real(pb, names, **kw)
+
+    monkeypatch.setattr(B, "compute_bounds", counting)
+    cache = tmp_path / "cache"
+    kw = {"workers": 1, "progress": False, "figures": False, "bound_cache": cache}
+    a = run_montecarlo(small_config(estimator="ekf-joint", trials=1, seed=1), tmp_path / "a",
+                       **kw)
+    assert len(calls) == 1
+    b = run_montecarlo(small_config(estimator="ekf-local", neighbours="truth", trials=2,
+                                    seed=5), tmp_path / "b", **kw)
+    assert len(calls) == 1  # nothing computed again
+    np.testing.assert_array_equal(a["bounds_m"]["joint"], b["bounds_m"]["joint"])
+    run_montecarlo(small_config(estimator="ekf-joint", trials=1, seed=1, q_m2_s3=1e-6),
+                   tmp_path / "c", **kw)
+    assert len(calls) == 2
+    assert calls[-1][1] == 1e-6
+    assert len(list(cache.glob("*.npz"))) == 4  # per_satellite and joint, two q values
+    # without a cache, computed every time
+    run_montecarlo(small_config(estimator="ekf-joint", trials=1, seed=2), tmp_path / "d",
+                   **{**kw, "bound_cache": None})
+    assert len(calls) == 3
+
+
 def test_other_settings_are_refused_in_the_same_folder(small_config, tmp_path):
     run_montecarlo(small_config(trials=1), tmp_path, workers=1, progress=False, figures=False)
     with pytest.raises(ValueError, match="other settings"):

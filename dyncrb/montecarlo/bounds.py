@@ -10,10 +10,18 @@
 
 All use the run's range model, the same block-diagonal Gaussian prior ``P0`` as the
 estimators, the STMs along the nominal trajectory and the same ``Q``.  Values are ``tr P_pos`` [m^2] per satellite and epoch.
+
+Bounds are cached by what they depend on (:func:`bound_key`: the nominal trajectory and its
+STMs, the range model, the prior, ``q``, the bound's name and the code's bound version), not
+by the Monte Carlo configuration: another estimator, trial count or seed reuses them
+(:func:`cached_bounds`; the cache folder is :func:`default_cache_dir` unless given).
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,6 +36,7 @@ from dyncrb.montecarlo.estimators import get_estimator
 from dyncrb.montecarlo.problem import Problem
 
 DENSE_LIMIT = 400  # satellites: the dense joint path is O((6n)^3) per epoch
+BOUND_VERSION = 1  # raise when a bound's numbers change: older cache entries are not used
 
 
 def matching_bound(estimator: str, neighbours: str) -> str:
@@ -73,4 +82,74 @@ def compute_bounds(pb: Problem, names: tuple[str, ...], *, progress: Any = None
     return out
 
 
-__all__ = ["DENSE_LIMIT", "compute_bounds", "matching_bound"]
+def default_cache_dir() -> Path:
+    """The bound cache folder: ``$DYNCRB_CACHE_DIR``, else ``$XDG_CACHE_HOME/dyncrb/bounds``,
+    else ``~/.cache/dyncrb/bounds``."""
+    env = os.environ.get("DYNCRB_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "dyncrb" / "bounds"
+
+
+def bound_key(pb: Problem, name: str) -> str:
+    """A digest of everything bound ``name`` of ``pb`` depends on: the nominal trajectory
+    and its STMs, the range model (links, their activity, stations, noise), the prior
+    ``P0``, ``q``, whether the sparse joint path applies (one shell), the bound's name and
+    :data:`BOUND_VERSION`.  The estimator and its options, trials and seed are not in it."""
+    nom, m = pb.nominal, pb.model
+    h = hashlib.sha1()
+    for a in (nom.t_s, nom.r_m, nom.v_m_s, nom.stm, m.links, m.link_active, m.gs_t, m.gs_sat,
+              m.gs_idx, m.r_gs_m, pb.P0):
+        arr = np.ascontiguousarray(np.asarray(a))
+        h.update(str((arr.dtype.str, arr.shape)).encode())
+        h.update(arr.tobytes())
+    h.update(repr((name, float(pb.config.q_m2_s3), float(m.sigma_m), float(m.sigma_gs_m),
+                   len(pb.config.scenario.shells), BOUND_VERSION)).encode())
+    return h.hexdigest()[:20]
+
+
+def cached_bounds(pb: Problem, names: tuple[str, ...], cache_dir: str | Path | None, *,
+                  progress: Any = None) -> tuple[dict[str, FloatArray], dict[str, str]]:
+    """The bounds ``names`` of ``pb`` (as :func:`compute_bounds`), from the cache folder
+    where they were computed before (``cache_dir``; ``None``: no cache).
+
+    Returns the bounds and, per bound, ``"cached"`` or ``"computed"``.  A bound that cannot
+    be computed here (the joint bound with Q > 0 above :data:`DENSE_LIMIT` satellites) is
+    absent.  Entries are written atomically (``.partial`` renamed).
+    """
+    if cache_dir is None:
+        b = compute_bounds(pb, names, progress=progress)
+        return b, dict.fromkeys(b, "computed")
+    folder = Path(cache_dir)
+    out: dict[str, FloatArray] = {}
+    how: dict[str, str] = {}
+    missing = []
+    for name in names:
+        path = folder / f"{name}-{bound_key(pb, name)}.npz"
+        if path.is_file():
+            try:
+                with np.load(path, allow_pickle=False) as f:
+                    out[name] = f["tr_p_pos_m2"]
+                how[name] = "cached"
+                continue
+            except (OSError, ValueError, KeyError):
+                pass  # unreadable: compute it again
+        missing.append((name, path))
+    if missing:
+        b = compute_bounds(pb, tuple(n for n, _ in missing), progress=progress)
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, path in missing:
+            if name not in b:
+                continue
+            tmp = path.with_name(path.name + ".partial")
+            with open(tmp, "wb") as f:
+                np.savez(f, tr_p_pos_m2=b[name])
+            os.replace(tmp, path)
+            out[name] = b[name]
+            how[name] = "computed"
+    return out, how
+
+
+__all__ = ["BOUND_VERSION", "DENSE_LIMIT", "bound_key", "cached_bounds", "compute_bounds",
+           "default_cache_dir", "matching_bound"]

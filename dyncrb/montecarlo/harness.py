@@ -30,7 +30,7 @@ import numpy as np
 
 from dyncrb._progress import note
 from dyncrb._validation import ParameterError, check_int
-from dyncrb.montecarlo.bounds import compute_bounds
+from dyncrb.montecarlo.bounds import cached_bounds, default_cache_dir
 from dyncrb.montecarlo.estimators import OPTIONAL_TRIAL_ARRAYS, TRIAL_ARRAYS, get_estimator
 from dyncrb.montecarlo.metrics import summarise
 from dyncrb.montecarlo.problem import MonteCarloConfig, cached_problem, run_trial
@@ -85,15 +85,18 @@ def _check_config(out_dir: Path, config: MonteCarloConfig) -> str:
 
 
 def _bounds(out_dir: Path, config: MonteCarloConfig, fp: str, names: tuple[str, ...],
-            progress: bool) -> dict[str, np.ndarray]:
+            progress: bool, cache_dir: Path | None) -> dict[str, np.ndarray]:
     path = out_dir / "bounds.npz"
     if path.is_file():
         with np.load(path) as f:
             if str(f["fingerprint"]) == fp and all(n in f for n in names):
                 return {n: f[n] for n in names}
-    note(f"bounds ({', '.join(names)}) ...", enabled=progress)
     pb = cached_problem(config)
-    b = compute_bounds(pb, names)
+    note(f"bounds ({', '.join(names)}) ...", enabled=progress)
+    b, how = cached_bounds(pb, names, cache_dir)
+    if how:
+        note("bounds: " + ", ".join(f"{n} {v}" for n, v in how.items())
+             + ("" if cache_dir is None else f" (cache {cache_dir})"), enabled=progress)
     _atomic_savez(path, fingerprint=np.str_(fp), **b)
     return b
 
@@ -159,6 +162,7 @@ def run_montecarlo(
     scheduler: str | None = None,
     progress: bool = True,
     figures: bool = True,
+    bound_cache: str | Path | bool | None = True,
 ) -> dict[str, Any]:
     """Run (or resume) ``config.trials`` trials into ``out_dir`` and summarise them.
 
@@ -175,6 +179,10 @@ def run_montecarlo(
         Show progress on stderr.
     figures : bool
         Draw ``rmse_vs_bound.png``.
+    bound_cache : path, True or None
+        Where bounds are cached by what they depend on
+        (:func:`~dyncrb.montecarlo.bounds.cached_bounds`): a folder, ``True`` for
+        :func:`~dyncrb.montecarlo.bounds.default_cache_dir`, ``None`` or ``False`` for none.
 
     Returns
     -------
@@ -189,7 +197,9 @@ def run_montecarlo(
     t_start = time.perf_counter()
     fp = _check_config(out, config)
     names = bound_names(config)
-    bounds = _bounds(out, config, fp, names, progress)
+    cache = (default_cache_dir() if bound_cache is True
+             else None if bound_cache in (None, False) else Path(bound_cache))
+    bounds = _bounds(out, config, fp, names, progress, cache)
     t_bounds = time.perf_counter() - t_start
     done: dict[int, dict[str, Any]] = {}
     for k in range(config.trials):

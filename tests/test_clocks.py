@@ -68,3 +68,81 @@ def test_bad_inputs_name_the_parameter():
         ClockModel("x", h0=-1.0, h_m2=0.0)
     with pytest.raises(ParameterError, match="too few"):
         overlapping_allan_variance(np.zeros(5), 1.0, 3)
+
+
+# --- the instantaneous per-satellite bound with the clock as a nuisance -------------------
+
+@pytest.fixture(scope="module")
+def shell_model(tmp_path_factory, scenario_text, small_shell):
+    from dyncrb.measurement.model import RangeModel
+    from dyncrb.propagation.initial import initial_states
+    from dyncrb.propagation.j2 import propagate_numerical
+    from dyncrb.scenario import load_scenario
+
+    path = tmp_path_factory.mktemp("clock_crb") / "scenario.toml"
+    path.write_text(scenario_text(*small_shell(200.0)), encoding="utf-8")
+    sc = load_scenario(path)
+    r0, v0 = initial_states(sc.constellation, sc.propagation.init)
+    traj = propagate_numerical(r0, v0, sc.t_s, rtol=sc.propagation.rtol)
+    return RangeModel.from_scenario(sc, traj), traj.r_m
+
+
+def test_clock_free_modes_give_the_synchronised_bound(shell_model):
+    from dyncrb.bounds.clock_crb import crb_with_clock
+    from dyncrb.bounds.crb import crb_neighbours_known
+    from dyncrb.bounds.fim import per_satellite_fim
+
+    model, r = shell_model
+    F = per_satellite_fim(model, r)
+    ref = crb_neighbours_known(F).trace_crb_m2
+    for mode in ("synchronised", "two_way"):
+        b = crb_with_clock(model, r, mode)
+        # the same information summed in another order (to rounding), then the same bound
+        # to rounding times the FIMs' condition numbers (up to 1e3 here)
+        np.testing.assert_allclose(b.fim, F, rtol=0, atol=1e-14 * np.abs(F).max())
+        np.testing.assert_allclose(b.trace_crb_m2, ref, rtol=1e-10)
+
+
+def test_one_way_never_below_two_way_and_dual_equals_two_way(shell_model):
+    from dyncrb.bounds.clock_crb import effective_position_fim, per_satellite_fim_with_clock
+
+    model, r = shell_model
+    F2 = per_satellite_fim_with_clock(model, r, "two_way")
+    F1 = per_satellite_fim_with_clock(model, r, "one_way")
+    Fd = per_satellite_fim_with_clock(model, r, "dual_one_way")
+    P2, P1, Pd = (effective_position_fim(F) for F in (F2, F1, Fd))
+    # Loewner order on the position information: one-way <= two-way, strictly somewhere
+    gap = np.linalg.eigvalsh(P2 - P1)
+    scale = np.abs(P2).max()
+    assert gap.min() > -1e-12 * scale
+    assert gap.max() > 1e-3 * scale
+    # dual one-way: the same position information, and the clock observed
+    np.testing.assert_allclose(Pd, P2, rtol=0, atol=1e-12 * scale)
+    assert np.all(Fd[..., 3, 3] > 0)
+    np.testing.assert_allclose(Fd[..., :3, 3], 0.0, atol=1e-12 * scale)
+    # one-way with the clock known (its row and column dropped) is two-way
+    np.testing.assert_allclose(F1[..., :3, :3], F2[..., :3, :3], rtol=1e-12)
+
+
+def test_instantaneous_clock_bound_scales_as_sigma(shell_model):
+    import dataclasses
+
+    from dyncrb.bounds.clock_crb import crb_with_clock
+
+    model, r = shell_model
+    a = crb_with_clock(model, r, "one_way").rcrb_m("total")
+    m3 = dataclasses.replace(model, sigma_m=3.0 * model.sigma_m,
+                             sigma_gs_m=3.0 * model.sigma_gs_m)
+    b = crb_with_clock(m3, r, "one_way").rcrb_m("total")
+    fin = np.isfinite(a)
+    assert fin.any()
+    # exact up to the rounding of gamma = 1 / sigma^2 times the FIMs' condition numbers
+    np.testing.assert_allclose(b[fin], 3.0 * a[fin], rtol=1e-10)
+
+
+def test_ranging_mode_is_checked(shell_model):
+    from dyncrb.bounds.clock_crb import crb_with_clock
+
+    model, r = shell_model
+    with pytest.raises(ParameterError, match="ranging = 'three_way'"):
+        crb_with_clock(model, r, "three_way")

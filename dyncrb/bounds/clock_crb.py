@@ -1,0 +1,116 @@
+"""Instantaneous per-satellite bound with the satellite's clock as a nuisance parameter, for
+the ranging modes of an inter-satellite link.
+
+Every link and epoch carries the same signal energy, hence one range of standard deviation
+``sigma`` (``gamma = 1 / sigma^2``), taken in one of four modes:
+
+``"synchronised"``
+    The paper's model: clocks are assumed synchronised, the range is clock free.
+``"two_way"``
+    A two-way (round-trip) range: clock free as well, so with clock states the same position
+    information as ``"synchronised"``.
+``"one_way"``
+    One direction per link and epoch, from ``links[:, 0]`` (transmitter) to ``links[:, 1]``
+    (receiver): ``z = ||r_rx - r_tx|| + c (dt_rx - dt_tx)``.  A station range is an uplink
+    (the station transmits, its clock known).
+``"dual_one_way"``
+    Both directions within a short interval (as BeiDou-3's Ka-band links), each with half
+    the energy (``gamma / 2``): their mean is a clock-free range of ``sigma`` and their
+    difference the clock difference, so the position information equals two-way ranging and
+    the clocks are observed besides.
+
+The unknowns of satellite ``i`` are its position ``r_i`` [m] and its clock offset in range
+units ``c dt_i`` [m]; the neighbours' positions and clocks (and the stations') are known, as in
+the paper's per-satellite bound.  The 4 x 4 Fisher information is summed over the satellite's
+range rows ``[g^T, s]`` (``g`` the position gradient, ``s = +1`` for a reception, ``-1`` for a
+transmission, ``0`` for a clock-free range); the position bound is that of the effective
+position information ``F_pp - F_pc F_pc^T / F_cc`` (the clock eliminated).
+
+References: Turner & Rajan (the per-satellite bound, ``../shared/paper/``); R. Rajan,
+G. Leus, A.-J. van der Veen, "Joint relative position and velocity estimation for an anchorless
+network of mobile nodes" (and Rajan et al. 2015 on synchronisation by two-way links).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dyncrb._typing import FloatArray
+from dyncrb._validation import ParameterError
+from dyncrb.bounds.crb import InstantaneousBound, crb_neighbours_known
+from dyncrb.measurement.model import RangeModel
+
+RANGING_MODES = ("synchronised", "two_way", "one_way", "dual_one_way")
+
+
+def _rows(mode: str) -> list[tuple[float, float, float]]:
+    """(weight factor, clock sign at links[:, 0], clock sign at links[:, 1]) of a link's rows."""
+    if mode in ("synchronised", "two_way"):
+        return [(1.0, 0.0, 0.0)]
+    if mode == "one_way":
+        return [(1.0, -1.0, 1.0)]  # links[:, 0] transmits, links[:, 1] receives
+    return [(0.5, -1.0, 1.0), (0.5, 1.0, -1.0)]  # both directions, half the energy each
+
+
+def per_satellite_fim_with_clock(model: RangeModel, r_m: FloatArray, ranging: str
+                                 ) -> FloatArray:
+    """The 4 x 4 Fisher information of ``[r_i, c dt_i]`` of every satellite at every epoch.
+
+    Parameters
+    ----------
+    model : RangeModel
+        The links, their activity, the stations and the noise.
+    r_m : ndarray, shape (n_times, n_sats, 3)
+        Positions [m].
+    ranging : {"synchronised", "two_way", "one_way", "dual_one_way"}
+        The ranging mode (module docstring).
+
+    Returns
+    -------
+    ndarray, shape (n_times, n_sats, 4, 4)
+        [1/m^2].
+    """
+    if ranging not in RANGING_MODES:
+        raise ParameterError(f"ranging = {ranging!r} is not one of {', '.join(RANGING_MODES)}")
+    n_t, n = model.n_times, model.n_sats
+    r = np.asarray(r_m, dtype=float)
+    if r.shape != (n_t, n, 3):
+        raise ParameterError(f"r_m has shape {r.shape}; expected {(n_t, n, 3)}")
+    F = np.zeros((n_t * n, 4, 4))
+    k, a, _d, u = model.link_geometry(r)
+    i, j = model.links[a, 0], model.links[a, 1]
+    for wf, s_i, s_j in _rows(ranging):
+        # the range's gradient is u at links[:, 0]'s position and -u at links[:, 1]'s
+        for sat, du, s in ((i, u, s_i), (j, -u, s_j)):
+            g = np.concatenate([du, np.full((u.shape[0], 1), s)], axis=1)  # (m, 4)
+            np.add.at(F, k * n + sat, wf * model.gamma_per_m2 * (g[:, :, None] * g[:, None, :]))
+    if model.gs_t.size:
+        _, ug = model.station_geometry(r)
+        for wf, _s_tx, s_rx in _rows(ranging):
+            g = np.concatenate([ug, np.full((ug.shape[0], 1), s_rx)], axis=1)
+            np.add.at(F, model.gs_t * n + model.gs_sat,
+                      wf * model.gamma_gs_per_m2 * (g[:, :, None] * g[:, None, :]))
+    return F.reshape(n_t, n, 4, 4)
+
+
+def effective_position_fim(F4: FloatArray) -> FloatArray:
+    """The position information with the clock eliminated, ``F_pp - F_pc F_pc^T / F_cc``
+    (``F_pp`` where the clock is not in the rows, ``F_cc = 0``), shape (..., 3, 3)."""
+    Fpp, Fpc, Fcc = F4[..., :3, :3], F4[..., :3, 3], F4[..., 3, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        corr = np.where(Fcc[..., None, None] > 0,
+                        Fpc[..., :, None] * Fpc[..., None, :]
+                        / np.where(Fcc > 0, Fcc, 1.0)[..., None, None], 0.0)
+    return Fpp - corr
+
+
+def crb_with_clock(model: RangeModel, r_m: FloatArray, ranging: str) -> InstantaneousBound:
+    """The paper's per-satellite instantaneous bound (neighbours known) with the satellite's
+    own clock as a nuisance parameter, for a ranging mode: :func:`crb_neighbours_known` of
+    :func:`effective_position_fim`."""
+    return crb_neighbours_known(effective_position_fim(
+        per_satellite_fim_with_clock(model, r_m, ranging)))
+
+
+__all__ = ["RANGING_MODES", "crb_with_clock", "effective_position_fim",
+           "per_satellite_fim_with_clock"]

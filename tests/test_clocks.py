@@ -146,3 +146,55 @@ def test_ranging_mode_is_checked(shell_model):
     model, r = shell_model
     with pytest.raises(ParameterError, match="ranging = 'three_way'"):
         crb_with_clock(model, r, "three_way")
+
+
+@pytest.fixture(scope="module")
+def shell_traj(tmp_path_factory, scenario_text, small_shell):
+    from dyncrb.bounds.joint import step_transition_matrices
+    from dyncrb.measurement.model import RangeModel
+    from dyncrb.propagation.initial import initial_states
+    from dyncrb.propagation.j2 import propagate_numerical
+    from dyncrb.scenario import load_scenario
+
+    path = tmp_path_factory.mktemp("clock_pcrb") / "scenario.toml"
+    path.write_text(scenario_text(*small_shell(1200.0)), encoding="utf-8")
+    sc = load_scenario(path)
+    r0, v0 = initial_states(sc.constellation, sc.propagation.init)
+    traj = propagate_numerical(r0, v0, sc.t_s, rtol=sc.propagation.rtol, with_stm=True)
+    return (sc.t_s, step_transition_matrices(traj.stm), RangeModel.from_scenario(sc, traj),
+            traj.r_m)
+
+
+@pytest.mark.parametrize("q", [0.0, 1e-6])
+def test_pcrb_with_clock_states_two_way_is_the_synchronised_pcrb(shell_traj, q):
+    from dyncrb.bounds.clock_crb import per_satellite_fim_with_clock, per_satellite_pcrb_with_clock
+    from dyncrb.bounds.dynamic import per_satellite_pcrb
+    from dyncrb.bounds.fim import per_satellite_fim
+    from dyncrb.bounds.pcrb import white_acceleration_factor
+
+    t, Phi, model, r = shell_traj
+    G = white_acceleration_factor(float(t[1] - t[0]), q) if q else None
+    ref = per_satellite_pcrb(t, Phi, per_satellite_fim(model, r), G=G).position_rcrb_m()
+    clk = clock_preset("ocxo")
+    two = per_satellite_pcrb_with_clock(t, Phi, per_satellite_fim_with_clock(model, r, "two_way"),
+                                        clk, G=G, clock_prior_sigma=(300.0, 1e-3))
+    fin = np.isfinite(ref)
+    assert fin[-1].all()
+    np.testing.assert_array_equal(np.isfinite(two.position_rcrb_m()), fin)
+    np.testing.assert_allclose(two.position_rcrb_m()[fin], ref[fin], rtol=1e-9)
+
+
+def test_pcrb_one_way_is_never_better_and_dual_is_two_way(shell_traj):
+    from dyncrb.bounds.clock_crb import per_satellite_fim_with_clock, per_satellite_pcrb_with_clock
+
+    t, Phi, model, r = shell_traj
+    clk = clock_preset("tcxo")
+    kw = {"clock_prior_sigma": (300.0, 1e-3)}
+    P = {mode: per_satellite_pcrb_with_clock(
+        t, Phi, per_satellite_fim_with_clock(model, r, mode), clk, **kw).cov[-1, :, :3, :3]
+        for mode in ("two_way", "one_way", "dual_one_way")}
+    gap = np.linalg.eigvalsh(P["one_way"] - P["two_way"])
+    assert gap.min() > -1e-9 * np.abs(P["two_way"]).max()
+    assert gap.max() > 1e-6 * np.abs(P["two_way"]).max()  # and strictly worse somewhere
+    np.testing.assert_allclose(P["dual_one_way"], P["two_way"], rtol=1e-8,
+                               atol=1e-12 * np.abs(P["two_way"]).max())

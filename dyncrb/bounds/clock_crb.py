@@ -38,6 +38,9 @@ import numpy as np
 from dyncrb._typing import FloatArray
 from dyncrb._validation import ParameterError
 from dyncrb.bounds.crb import InstantaneousBound, crb_neighbours_known
+from dyncrb.bounds.dynamic import PerSatelliteBound
+from dyncrb.bounds.pcrb import covariance_bound, pcrb_information
+from dyncrb.clocks import ClockModel
 from dyncrb.measurement.model import RangeModel
 
 RANGING_MODES = ("synchronised", "two_way", "one_way", "dual_one_way")
@@ -112,5 +115,71 @@ def crb_with_clock(model: RangeModel, r_m: FloatArray, ranging: str) -> Instanta
         per_satellite_fim_with_clock(model, r_m, ranging)))
 
 
+def per_satellite_pcrb_with_clock(
+    t_s: FloatArray,
+    Phi: FloatArray,
+    fim4: FloatArray,
+    clock: ClockModel,
+    *,
+    G: FloatArray | None = None,
+    J0: FloatArray | None = None,
+    clock_prior_sigma: tuple[float, float] | None = None,
+) -> PerSatelliteBound:
+    """Per-satellite PCRB (neighbours known) of the 8-state ``[r, v, c dt, c ddt/dt]``: the
+    orbit's two-body + J2 STMs and the clock's two-state model side by side, the ranges'
+    4 x 4 information on ``[r, c dt]`` (:func:`per_satellite_fim_with_clock`).
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (n_times,)
+        Epochs [s].
+    Phi : ndarray, shape (n_times - 1, n_sats, 6, 6)
+        Orbit STMs from epoch k to k + 1.
+    fim4 : ndarray, shape (n_times, n_sats, 4, 4)
+        Range information [1/m^2] from :func:`per_satellite_fim_with_clock`.
+    clock : ClockModel
+        The satellites' clock (:mod:`dyncrb.clocks`); its process noise in range units.
+    G : ndarray, shape (6, r), optional
+        Orbit process-noise factor per step (``None``: Q = 0 for the orbit).
+    J0 : ndarray, shape (n_sats, 6, 6) or (6, 6), optional
+        Prior information of the orbit states (default flat).
+    clock_prior_sigma : (float, float), optional
+        Prior standard deviations of ``c dt`` [m] and ``c ddt/dt`` [m/s] (default flat).  With
+        clock-free ranging the clocks are unobserved and need a prior for a finite bound;
+        they are then independent of the orbit, whose bound is the 6-state one.
+
+    Returns
+    -------
+    PerSatelliteBound
+        Information and covariance (n_times, n_sats, 8, 8); ``position_rcrb_m()`` as usual.
+    """
+    t = np.asarray(t_s, dtype=float)
+    n_t, n = fim4.shape[0], fim4.shape[1]
+    dts = np.diff(t)
+    Phi8 = np.zeros((n_t - 1, n, 8, 8))
+    Phi8[..., :6, :6] = Phi
+    Phi8[..., 6:, 6:] = np.array([clock.transition(dt) for dt in dts])[:, None]
+    r = 0 if G is None else G.shape[-1]
+    G8 = np.zeros((n_t - 1, 1, 8, r + 2))
+    if G is not None:
+        G8[..., :6, :r] = G
+    for k, dt in enumerate(dts):
+        w, V = np.linalg.eigh(clock.process_noise(dt))
+        G8[k, 0, 6:, r:] = V * np.sqrt(np.clip(w, 0.0, None))
+    Jm = np.zeros((n_t, n, 8, 8))
+    idx = np.array([0, 1, 2, 6])
+    Jm[..., idx[:, None], idx[None, :]] = fim4
+    J0_8 = np.zeros((n, 8, 8))
+    if J0 is not None:
+        J0_8[:, :6, :6] = np.broadcast_to(J0, (n, 6, 6))
+    if clock_prior_sigma is not None:
+        sb, sd = clock_prior_sigma
+        J0_8[:, 6, 6] = 1.0 / sb**2
+        J0_8[:, 7, 7] = 1.0 / sd**2
+    J = pcrb_information(J0_8, Phi8, Jm, G8)
+    cov, singular = covariance_bound(J)
+    return PerSatelliteBound(t_s=t, information=J, cov=cov, singular=singular)
+
+
 __all__ = ["RANGING_MODES", "crb_with_clock", "effective_position_fim",
-           "per_satellite_fim_with_clock"]
+           "per_satellite_fim_with_clock", "per_satellite_pcrb_with_clock"]

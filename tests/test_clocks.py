@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -198,3 +199,48 @@ def test_pcrb_one_way_is_never_better_and_dual_is_two_way(shell_traj):
     assert gap.max() > 1e-6 * np.abs(P["two_way"]).max()  # and strictly worse somewhere
     np.testing.assert_allclose(P["dual_one_way"], P["two_way"], rtol=1e-8,
                                atol=1e-12 * np.abs(P["two_way"]).max())
+
+
+@pytest.fixture(scope="module")
+def joint_case(shell_traj):
+    """The shell at 2-minute epochs (the STMs between them: products of the 20 s steps)."""
+    t, Phi, model, r = shell_traj
+    sel = np.arange(0, model.n_times, 6)
+    steps = []
+    for a, b in itertools.pairwise(sel):
+        S = np.broadcast_to(np.eye(6), Phi.shape[1:]).copy()
+        for k in range(a, b):
+            S = Phi[k] @ S
+        steps.append(S)
+    return t[sel], np.array(steps), model.subset(epochs=sel), r[sel]
+
+
+def test_joint_with_clock_states_two_way_is_the_joint_bound(joint_case):
+    from dyncrb.bounds.clock_crb import joint_pcrb_with_clock
+    from dyncrb.bounds.joint import joint_pcrb_dense
+    from dyncrb.bounds.pcrb import white_acceleration_factor
+
+    t, Phi, model, r = joint_case
+    G = white_acceleration_factor(float(t[1] - t[0]), 1e-6)
+    ref = joint_pcrb_dense(model, r, np.zeros_like(r), Phi, G_sat=G, method="information")
+    two = joint_pcrb_with_clock(model, r, Phi, clock_preset("ocxo"), "two_way", G=G,
+                                clock_prior_sigma=(300.0, 1e-3))
+    a, b = ref.position_rcrb_m(), two.position_rcrb_m()
+    fin = np.isfinite(a)
+    assert fin[-1].all()
+    np.testing.assert_array_equal(np.isfinite(b), fin)
+    np.testing.assert_allclose(b[fin], a[fin], rtol=1e-8)
+
+
+def test_joint_one_way_never_better_dual_equals_two_way(joint_case):
+    from dyncrb.bounds.clock_crb import joint_pcrb_with_clock
+
+    _t, Phi, model, r = joint_case
+    kw = {"clock_prior_sigma": (300.0, 1e-3)}
+    P = {mode: joint_pcrb_with_clock(model, r, Phi, clock_preset("tcxo"), mode, **kw)
+         .cov[-1, :, :3, :3] for mode in ("two_way", "one_way", "dual_one_way")}
+    scale = np.abs(P["two_way"]).max()
+    gap = np.linalg.eigvalsh(P["one_way"] - P["two_way"])
+    assert gap.min() > -1e-9 * scale
+    assert gap.max() > 1e-6 * scale
+    np.testing.assert_allclose(P["dual_one_way"], P["two_way"], rtol=1e-8, atol=1e-12 * scale)

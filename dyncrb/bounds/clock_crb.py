@@ -34,6 +34,7 @@ network of mobile nodes" (and Rajan et al. 2015 on synchronisation by two-way li
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from dyncrb._typing import FloatArray
 from dyncrb._validation import ParameterError
@@ -181,5 +182,115 @@ def per_satellite_pcrb_with_clock(
     return PerSatelliteBound(t_s=t, information=J, cov=cov, singular=singular)
 
 
-__all__ = ["RANGING_MODES", "crb_with_clock", "effective_position_fim",
-           "per_satellite_fim_with_clock", "per_satellite_pcrb_with_clock"]
+JOINT_CLOCK_LIMIT = 500  # satellites: the joint bound with clocks is dense, O((8 n)^3) per epoch
+
+
+def clock_range_jacobian(model: RangeModel, k: int, r_m: FloatArray, ranging: str
+                         ) -> tuple[sp.csr_matrix, FloatArray]:
+    """The ranges of epoch ``k`` as rows over the 8-state ``[r, v, c dt, c ddt/dt]`` of every
+    satellite (satellite-major), and their weights [1/m^2].
+
+    Position gradients as :meth:`RangeModel.range_rows` (``u`` at ``sat_a``, ``-u`` at
+    ``sat_b``); clock entries by mode (module docstring): one-way ``-1`` at the transmitter
+    ``sat_a = links[:, 0]`` and ``+1`` at the receiver; a station range is an uplink (``+1``
+    at the satellite); dual one-way both directions at half the weight.
+    """
+    if ranging not in RANGING_MODES:
+        raise ParameterError(f"ranging = {ranging!r} is not one of {', '.join(RANGING_MODES)}")
+    rows = model.range_rows(k, r_m)
+    n, m = model.n_sats, rows.sat_a.size
+    st = rows.sat_b >= 0
+    w_full = np.where(st, model.gamma_per_m2, model.gamma_gs_per_m2)
+    H_rows, W = [], []
+    for wf, s_a, s_b in _rows(ranging):
+        r_i, c_i, v_i = [], [], []
+        ar = np.arange(m)
+        for c in range(3):
+            r_i += [ar, ar[st]]
+            c_i += [8 * rows.sat_a + c, 8 * rows.sat_b[st] + c]
+            v_i += [rows.u[:, c], -rows.u[st, c]]
+        if s_a or s_b:
+            # a station row takes the receiver's sign: an uplink (+1) for one-way, both for dual
+            sa = np.where(st, s_a, s_b)
+            r_i += [ar, ar[st]]
+            c_i += [8 * rows.sat_a + 6, 8 * rows.sat_b[st] + 6]
+            v_i += [sa, np.full(int(st.sum()), s_b)]
+        H_rows.append(sp.csr_matrix((np.concatenate(v_i), (np.concatenate(r_i),
+                                                           np.concatenate(c_i))),
+                                    shape=(m, 8 * n)))
+        W.append(wf * w_full)
+    return sp.vstack(H_rows).tocsr(), np.concatenate(W)
+
+
+def joint_pcrb_with_clock(
+    model: RangeModel,
+    r_m: FloatArray,
+    Phi: FloatArray,
+    clock: ClockModel,
+    ranging: str,
+    *,
+    G: FloatArray | None = None,
+    J0: FloatArray | None = None,
+    clock_prior_sigma: tuple[float, float] | None = None,
+) -> PerSatelliteBound:
+    """Joint PCRB of the whole network's 8-state ``[r, v, c dt, c ddt/dt]`` per satellite
+    (anchored: the stations' positions and clocks known), dense information form, for
+    networks of at most :data:`JOINT_CLOCK_LIMIT` satellites.
+
+    The recursion of :func:`~dyncrb.bounds.joint.joint_pcrb_dense` (Tichavský et al. 1998)
+    with the block-diagonal transition ``blockdiag(Phi_i, Phi_clock)``, the process noise of
+    the orbit (``G``) and of every clock (two-state model, independent clocks), and the
+    ranges' rows of :func:`clock_range_jacobian`.  Parameters as
+    :func:`per_satellite_pcrb_with_clock`; ``r_m`` (n_times, n_sats, 3).
+
+    Returns
+    -------
+    PerSatelliteBound
+        Diagonal 8 x 8 blocks of ``J^{-1}`` (n_times, n_sats, 8, 8) in ``cov`` (``inf``
+        where singular); ``information`` holds the last epoch's full matrix only.
+    """
+    from dyncrb.bounds.pcrb import predict_information
+
+    n_t, n = model.n_times, model.n_sats
+    if n > JOINT_CLOCK_LIMIT:
+        raise ParameterError(f"{n} satellites: the joint bound with clocks is dense; at most "
+                             f"{JOINT_CLOCK_LIMIT} (use a sub-constellation)")
+    t = np.asarray(model.t_s, dtype=float)
+    N = 8 * n
+    J = np.zeros((N, N))
+    Jb = J.reshape(n, 8, n, 8)
+    idx = np.arange(n)
+    if J0 is not None:
+        Jb[idx, :6, idx, :6] = np.broadcast_to(J0, (n, 6, 6))
+    if clock_prior_sigma is not None:
+        Jb[idx, 6, idx, 6] = 1.0 / clock_prior_sigma[0] ** 2
+        Jb[idx, 7, idx, 7] = 1.0 / clock_prior_sigma[1] ** 2
+    cov = np.full((n_t, n, 8, 8), np.inf)
+    singular = np.zeros(n_t, dtype=bool)
+    r = 0 if G is None else G.shape[-1]
+    for k in range(n_t):
+        if k:
+            dt = float(t[k] - t[k - 1])
+            F = np.zeros((n, 8, n, 8))
+            F[idx, :6, idx, :6] = Phi[k - 1]
+            F[idx, 6:, idx, 6:] = clock.transition(dt)
+            Gs = np.zeros((n, 8, n, r + 2))
+            if G is not None:
+                Gs[idx, :6, idx, :r] = G
+            w, V = np.linalg.eigh(clock.process_noise(dt))
+            Gs[idx, 6:, idx, r:] = V * np.sqrt(np.clip(w, 0.0, None))
+            J = predict_information(J, F.reshape(N, N), Gs.reshape(N, n * (r + 2)))
+        H, W = clock_range_jacobian(model, k, r_m[k], ranging)
+        J = J + (H.T @ (H.multiply(W[:, None]))).toarray()
+        J = 0.5 * (J + J.T)
+        P, sing = covariance_bound(J)
+        singular[k] = bool(sing)
+        if not sing:
+            cov[k] = P.reshape(n, 8, n, 8)[idx, :, idx, :]
+    return PerSatelliteBound(t_s=t, information=J[None], cov=cov,
+                             singular=np.broadcast_to(singular[:, None], (n_t, n)).copy())
+
+
+__all__ = ["JOINT_CLOCK_LIMIT", "RANGING_MODES", "clock_range_jacobian", "crb_with_clock",
+           "effective_position_fim", "joint_pcrb_with_clock", "per_satellite_fim_with_clock",
+           "per_satellite_pcrb_with_clock"]

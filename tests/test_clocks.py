@@ -74,18 +74,10 @@ def test_bad_inputs_name_the_parameter():
 # --- the instantaneous per-satellite bound with the clock as a nuisance -------------------
 
 @pytest.fixture(scope="module")
-def shell_model(tmp_path_factory, scenario_text, small_shell):
-    from dyncrb.measurement.model import RangeModel
-    from dyncrb.propagation.initial import initial_states
-    from dyncrb.propagation.j2 import propagate_numerical
-    from dyncrb.scenario import load_scenario
-
-    path = tmp_path_factory.mktemp("clock_crb") / "scenario.toml"
-    path.write_text(scenario_text(*small_shell(200.0)), encoding="utf-8")
-    sc = load_scenario(path)
-    r0, v0 = initial_states(sc.constellation, sc.propagation.init)
-    traj = propagate_numerical(r0, v0, sc.t_s, rtol=sc.propagation.rtol)
-    return RangeModel.from_scenario(sc, traj), traj.r_m
+def shell_model(shell_traj):
+    """The range model of the small test shell and its positions."""
+    _t, _phi, model, r = shell_traj
+    return model, r
 
 
 def test_clock_free_modes_give_the_synchronised_bound(shell_model):
@@ -131,14 +123,18 @@ def test_instantaneous_clock_bound_scales_as_sigma(shell_model):
     from dyncrb.bounds.clock_crb import crb_with_clock
 
     model, r = shell_model
-    a = crb_with_clock(model, r, "one_way").rcrb_m("total")
     m3 = dataclasses.replace(model, sigma_m=3.0 * model.sigma_m,
                              sigma_gs_m=3.0 * model.sigma_gs_m)
-    b = crb_with_clock(m3, r, "one_way").rcrb_m("total")
-    fin = np.isfinite(a)
-    assert fin.any()
-    # exact up to the rounding of gamma = 1 / sigma^2 times the FIMs' condition numbers
-    np.testing.assert_allclose(b[fin], 3.0 * a[fin], rtol=1e-10)
+    a, b = (crb_with_clock(m, r, "one_way") for m in (model, m3))
+    # the information scales exactly as 1 / sigma^2 (to rounding) ...
+    np.testing.assert_allclose(b.fim, a.fim / 9.0, rtol=0, atol=1e-15 * np.abs(a.fim).max())
+    # ... so the bound as sigma, to rounding times the condition number of each FIM (the
+    # one-way FIMs, their clock eliminated, reach 1e6 here)
+    cond = np.linalg.cond(a.fim)
+    ok = np.isfinite(a.trace_crb_m2) & (cond < 1e5)
+    assert ok.mean() > 0.9
+    ra, rb = a.rcrb_m("total"), b.rcrb_m("total")
+    np.testing.assert_allclose(rb[ok], 3.0 * ra[ok], rtol=1e-10)
 
 
 def test_ranging_mode_is_checked(shell_model):

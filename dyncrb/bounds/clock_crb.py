@@ -249,7 +249,7 @@ def joint_pcrb_with_clock(
         Diagonal 8 x 8 blocks of ``J^{-1}`` (n_times, n_sats, 8, 8) in ``cov`` (``inf``
         where singular); ``information`` holds the last epoch's full matrix only.
     """
-    from dyncrb.bounds.pcrb import predict_information
+    from dyncrb.bounds.joint import _predict_dense_blockdiag
 
     n_t, n = model.n_times, model.n_sats
     if n > JOINT_CLOCK_LIMIT:
@@ -271,15 +271,15 @@ def joint_pcrb_with_clock(
     for k in range(n_t):
         if k:
             dt = float(t[k] - t[k - 1])
-            F = np.zeros((n, 8, n, 8))
-            F[idx, :6, idx, :6] = Phi[k - 1]
-            F[idx, 6:, idx, 6:] = clock.transition(dt)
-            Gs = np.zeros((n, 8, n, r + 2))
+            F = np.zeros((n, 8, 8))
+            F[:, :6, :6] = Phi[k - 1]
+            F[:, 6:, 6:] = clock.transition(dt)
+            G8 = np.zeros((8, r + 2))
             if G is not None:
-                Gs[idx, :6, idx, :r] = G
+                G8[:6, :r] = G
             w, V = np.linalg.eigh(clock.process_noise(dt))
-            Gs[idx, 6:, idx, r:] = V * np.sqrt(np.clip(w, 0.0, None))
-            J = predict_information(J, F.reshape(N, N), Gs.reshape(N, n * (r + 2)))
+            G8[6:, r:] = V * np.sqrt(np.clip(w, 0.0, None))
+            J = _predict_dense_blockdiag(J, F, G8)
         H, W = clock_range_jacobian(model, k, r_m[k], ranging)
         J = J + (H.T @ (H.multiply(W[:, None]))).toarray()
         J = 0.5 * (J + J.T)

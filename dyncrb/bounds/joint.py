@@ -688,25 +688,25 @@ def _predict_dense_blockdiag(J: FloatArray, Phi: FloatArray | None, G_sat: Float
                              ) -> FloatArray:
     """:func:`~dyncrb.bounds.pcrb.predict_information` for a block-diagonal F and G.
 
-    ``Phi`` (n, 6, 6) or ``None`` for the identity; ``G_sat`` (6, r), the same for every
+    ``Phi`` (n, d, d) or ``None`` for the identity; ``G_sat`` (d, r), the same for every
     satellite.  With ``M = F^-T J F^-1`` and ``B = M G``: ``M - B (I + G^T B)^-1 B^T``,
     evaluated as ``M - Y^T Y`` with ``Y = L^-1 B^T`` and ``L L^T = I + G^T B`` (one Cholesky
     and one triangular solve).
     """
+    d = Phi.shape[-1] if Phi is not None else (6 if G_sat is None else G_sat.shape[0])
+    n = J.shape[0] // d
     if Phi is None:
         M = J
     else:
-        n = Phi.shape[0]
-        Pinv = np.linalg.inv(Phi)  # (n, 6, 6)
-        M = np.einsum("iab,iajc,jcd->ibjd", Pinv, J.reshape(n, 6, n, 6), Pinv,
+        Pinv = np.linalg.inv(Phi)  # (n, d, d)
+        M = np.einsum("iab,iajc,jcd->ibjd", Pinv, J.reshape(n, d, n, d), Pinv,
                       optimize=True).reshape(J.shape)
         M = 0.5 * (M + M.T)
     if G_sat is None:
         return M
-    n = J.shape[0] // 6
     r = G_sat.shape[1]
-    MG = np.einsum("iajb,bc->iajc", M.reshape(n, 6, n, 6), G_sat).reshape(6 * n, n * r)
-    S = np.einsum("ba,ibjc->iajc", G_sat, MG.reshape(n, 6, n, r)).reshape(n * r, n * r)
+    MG = np.einsum("iajb,bc->iajc", M.reshape(n, d, n, d), G_sat).reshape(d * n, n * r)
+    S = np.einsum("ba,ibjc->iajc", G_sat, MG.reshape(n, d, n, r)).reshape(n * r, n * r)
     S = 0.5 * (S + S.T)
     S[np.diag_indices_from(S)] += 1.0
     Y = solve_triangular(np.linalg.cholesky(S), MG.T, lower=True, check_finite=False)

@@ -164,3 +164,18 @@ def test_streaming_position_rcrb_is_bit_identical(q):
         np.testing.assert_array_equal(got[:, c], ref)
     assert np.isinf(got[0]).all()
     assert np.isfinite(got[-1]).mean() > 0.5
+
+
+def test_large_singular_information_is_flagged_without_an_inverse():
+    # dim > 8: the eigenvalue test; an all-singular input returns inf (and skips the inverse),
+    # a stack keeps the regular matrices' inverses
+    J = np.zeros((2, 20, 20))
+    J[0, :10, :10] = np.eye(10)  # singular
+    J[1] = 4.0 * np.eye(20)
+    P, sing = covariance_bound(J[0])
+    assert sing
+    assert np.isinf(P).all()
+    P, sing = covariance_bound(J)
+    assert sing.tolist() == [True, False]
+    assert np.isinf(P[0]).all()
+    assert_allclose(P[1], 0.25 * np.eye(20))

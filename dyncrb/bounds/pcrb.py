@@ -292,7 +292,10 @@ def _covariance_block(J: FloatArray, rcond: float, with_eigenvalues: bool = Fals
     else:
         w = np.linalg.eigvalsh(Js)
         singular = bad_diag | ~(w[..., 0] > rcond)
-        Pi = np.linalg.inv(np.where(singular[..., None, None], eye, Js))
+        if np.all(singular):  # nothing to invert (a full-size inverse of I costs as much)
+            Pi = np.broadcast_to(eye, Js.shape)
+        else:
+            Pi = np.linalg.inv(np.where(singular[..., None, None], eye, Js))
     P = _sym(Pi) * s[..., :, None] * s[..., None, :]
     P = np.where(singular[..., None, None], np.inf, P)
     if with_eigenvalues:

@@ -26,9 +26,9 @@ range rows ``[g^T, s]`` (``g`` the position gradient, ``s = +1`` for a reception
 transmission, ``0`` for a clock-free range); the position bound is that of the effective
 position information ``F_pp - F_pc F_pc^T / F_cc`` (the clock eliminated).
 
-References: Turner & Rajan (the per-satellite bound, ``../shared/paper/``); R. Rajan,
-G. Leus, A.-J. van der Veen, "Joint relative position and velocity estimation for an anchorless
-network of mobile nodes" (and Rajan et al. 2015 on synchronisation by two-way links).
+References: Turner & Rajan (the per-satellite bound, ``../shared/paper/``), whose assumption of
+synchronised clocks rests on Rajan et al. (2015, the paper's ``rajan_joint_2015``: a mobile
+anchorless network with at least one two-way link per node can be synchronised).
 """
 
 from __future__ import annotations

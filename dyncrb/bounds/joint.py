@@ -28,7 +28,6 @@ form, ``O((6n)^2 m)`` per epoch), for sub-constellations or coarse epochs.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import time
 from dataclasses import dataclass, field
@@ -38,6 +37,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import qr, solve_triangular
 
+from dyncrb._digest import array_digest
 from dyncrb._typing import BoolArray, FloatArray, IntArray
 from dyncrb._validation import ParameterError, check_int
 from dyncrb.bounds.banded import CyclicBlockTridiagonal, NotPositiveDefiniteError
@@ -592,14 +592,10 @@ def _inputs_key(model: RangeModel, r_m: FloatArray, v_m_s: FloatArray, Phi: Floa
                 G_sat: FloatArray | None, D0: FloatArray, gauge: str, method: str,
                 switch_rcond: float) -> str:
     """A digest of everything a dense joint bound depends on (the checkpoint's key)."""
-    h = hashlib.sha1()
-    for a in (r_m, v_m_s, Phi, D0, model.links, model.link_active, model.gs_t, model.gs_sat,
-              model.gs_idx, model.r_gs_m, np.zeros(0) if G_sat is None else G_sat):
-        arr = np.ascontiguousarray(a)
-        h.update(str((arr.dtype.str, arr.shape)).encode())
-        h.update(arr.tobytes())
-    h.update(repr((gauge, method, switch_rcond, model.sigma_m, model.sigma_gs_m)).encode())
-    return h.hexdigest()
+    return array_digest(
+        (r_m, v_m_s, Phi, D0, model.links, model.link_active, model.gs_t, model.gs_sat,
+         model.gs_idx, model.r_gs_m, np.zeros(0) if G_sat is None else G_sat),
+        (gauge, method, switch_rcond, model.sigma_m, model.sigma_gs_m))
 
 
 class _Checkpoint:

@@ -19,13 +19,13 @@ by the Monte Carlo configuration: another estimator, trial count or seed reuses 
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from dyncrb._digest import array_digest
 from dyncrb._typing import FloatArray
 from dyncrb.bounds.dynamic import per_satellite_pcrb
 from dyncrb.bounds.fim import per_satellite_fim
@@ -98,15 +98,11 @@ def bound_key(pb: Problem, name: str) -> str:
     ``P0``, ``q``, whether the sparse joint path applies (one shell), the bound's name and
     :data:`BOUND_VERSION`.  The estimator and its options, trials and seed are not in it."""
     nom, m = pb.nominal, pb.model
-    h = hashlib.sha1()
-    for a in (nom.t_s, nom.r_m, nom.v_m_s, nom.stm, m.links, m.link_active, m.gs_t, m.gs_sat,
-              m.gs_idx, m.r_gs_m, pb.P0):
-        arr = np.ascontiguousarray(np.asarray(a))
-        h.update(str((arr.dtype.str, arr.shape)).encode())
-        h.update(arr.tobytes())
-    h.update(repr((name, float(pb.config.q_m2_s3), float(m.sigma_m), float(m.sigma_gs_m),
-                   len(pb.config.scenario.shells), BOUND_VERSION)).encode())
-    return h.hexdigest()[:20]
+    return array_digest(
+        (nom.t_s, nom.r_m, nom.v_m_s, nom.stm, m.links, m.link_active, m.gs_t, m.gs_sat,
+         m.gs_idx, m.r_gs_m, pb.P0),
+        (name, float(pb.config.q_m2_s3), float(m.sigma_m), float(m.sigma_gs_m),
+         len(pb.config.scenario.shells), BOUND_VERSION))[:20]
 
 
 def cached_bounds(pb: Problem, names: tuple[str, ...], cache_dir: str | Path | None, *,

@@ -97,6 +97,13 @@ class ClockModel:
                       [sd * dt**2 / 2.0, sd * dt]])
         return Q * C_M_S**2 if range_units else Q
 
+    def noise_factor(self, dt: float, *, range_units: bool = True) -> FloatArray:
+        """A factor ``L`` (2, 2) with ``L L^T = Q(dt)`` (:func:`~dyncrb.bounds.pcrb.noise_factor`;
+        also for ``h_-2 = 0``, where ``Q`` is singular)."""
+        from dyncrb.bounds.pcrb import noise_factor
+
+        return noise_factor(self.process_noise(dt, range_units=range_units))
+
     def allan_variance(self, tau_s: FloatArray | float) -> FloatArray:
         """The model's Allan variance ``h0 / (2 tau) + (2 pi^2 / 3) h_-2 tau`` [1]."""
         tau = np.asarray(tau_s, dtype=float)
@@ -120,8 +127,7 @@ class ClockModel:
         x = np.zeros((n, 2))
         for k in range(1, t.size):
             dt = t[k] - t[k - 1]
-            w, V = np.linalg.eigh(self.process_noise(dt, range_units=range_units))
-            L = V * np.sqrt(np.clip(w, 0.0, None))  # L L^T = Q (also for h_-2 = 0)
+            L = self.noise_factor(dt, range_units=range_units)
             x = x @ self.transition(dt).T + rng.standard_normal((n, 2)) @ L.T
             out[k] = x
         return out

@@ -116,6 +116,39 @@ def crb_with_clock(model: RangeModel, r_m: FloatArray, ranging: str) -> Instanta
         per_satellite_fim_with_clock(model, r_m, ranging)))
 
 
+def _steps_with_clock(Phi: FloatArray, G: FloatArray | None, clock: ClockModel,
+                      dts: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Transitions (n_steps, n_sats, 8, 8) of ``[r, v, c dt, c ddt/dt]``, the orbit's STMs
+    ``Phi`` beside the clock's, and noise factors (n_steps, 8, r + 2), the orbit's ``G``
+    (6, r) beside the clock's (the clock terms computed once per distinct step length)."""
+    n_steps, n = Phi.shape[0], Phi.shape[1]
+    r = 0 if G is None else G.shape[-1]
+    Phi8 = np.zeros((n_steps, n, 8, 8))
+    Phi8[..., :6, :6] = Phi
+    G8 = np.zeros((n_steps, 8, r + 2))
+    if G is not None:
+        G8[:, :6, :r] = G
+    steps, which = np.unique(np.asarray(dts, dtype=float), return_inverse=True)
+    Phi_c = np.array([clock.transition(dt) for dt in steps])
+    L_c = np.array([clock.noise_factor(dt) for dt in steps])
+    Phi8[..., 6:, 6:] = Phi_c[which][:, None]
+    G8[:, 6:, r:] = L_c[which]
+    return Phi8, G8
+
+
+def _prior_with_clock(n: int, J0: FloatArray | None,
+                      clock_prior_sigma: tuple[float, float] | None) -> FloatArray:
+    """Prior information (n, 8, 8): the orbit's ``J0`` (default flat) and the clocks'
+    ``diag(1 / sigma_b^2, 1 / sigma_d^2)`` (default flat)."""
+    out = np.zeros((n, 8, 8))
+    if J0 is not None:
+        out[:, :6, :6] = np.broadcast_to(J0, (n, 6, 6))
+    if clock_prior_sigma is not None:
+        out[:, 6, 6] = 1.0 / clock_prior_sigma[0] ** 2
+        out[:, 7, 7] = 1.0 / clock_prior_sigma[1] ** 2
+    return out
+
+
 def per_satellite_pcrb_with_clock(
     t_s: FloatArray,
     Phi: FloatArray,
@@ -156,28 +189,12 @@ def per_satellite_pcrb_with_clock(
     """
     t = np.asarray(t_s, dtype=float)
     n_t, n = fim4.shape[0], fim4.shape[1]
-    dts = np.diff(t)
-    Phi8 = np.zeros((n_t - 1, n, 8, 8))
-    Phi8[..., :6, :6] = Phi
-    Phi8[..., 6:, 6:] = np.array([clock.transition(dt) for dt in dts])[:, None]
-    r = 0 if G is None else G.shape[-1]
-    G8 = np.zeros((n_t - 1, 1, 8, r + 2))
-    if G is not None:
-        G8[..., :6, :r] = G
-    for k, dt in enumerate(dts):
-        w, V = np.linalg.eigh(clock.process_noise(dt))
-        G8[k, 0, 6:, r:] = V * np.sqrt(np.clip(w, 0.0, None))
+    Phi8, G8 = _steps_with_clock(Phi, G, clock, np.diff(t))
     Jm = np.zeros((n_t, n, 8, 8))
     idx = np.array([0, 1, 2, 6])
     Jm[..., idx[:, None], idx[None, :]] = fim4
-    J0_8 = np.zeros((n, 8, 8))
-    if J0 is not None:
-        J0_8[:, :6, :6] = np.broadcast_to(J0, (n, 6, 6))
-    if clock_prior_sigma is not None:
-        sb, sd = clock_prior_sigma
-        J0_8[:, 6, 6] = 1.0 / sb**2
-        J0_8[:, 7, 7] = 1.0 / sd**2
-    J = pcrb_information(J0_8, Phi8, Jm, G8)
+    J = pcrb_information(_prior_with_clock(n, J0, clock_prior_sigma), Phi8, Jm,
+                         G8[:, None])
     cov, singular = covariance_bound(J)
     return PerSatelliteBound(t_s=t, information=J, cov=cov, singular=singular)
 
@@ -258,28 +275,14 @@ def joint_pcrb_with_clock(
     t = np.asarray(model.t_s, dtype=float)
     N = 8 * n
     J = np.zeros((N, N))
-    Jb = J.reshape(n, 8, n, 8)
     idx = np.arange(n)
-    if J0 is not None:
-        Jb[idx, :6, idx, :6] = np.broadcast_to(J0, (n, 6, 6))
-    if clock_prior_sigma is not None:
-        Jb[idx, 6, idx, 6] = 1.0 / clock_prior_sigma[0] ** 2
-        Jb[idx, 7, idx, 7] = 1.0 / clock_prior_sigma[1] ** 2
+    J.reshape(n, 8, n, 8)[idx, :, idx, :] = _prior_with_clock(n, J0, clock_prior_sigma)
     cov = np.full((n_t, n, 8, 8), np.inf)
     singular = np.zeros(n_t, dtype=bool)
-    r = 0 if G is None else G.shape[-1]
+    Phi8, G8 = _steps_with_clock(Phi, G, clock, np.diff(t))
     for k in range(n_t):
         if k:
-            dt = float(t[k] - t[k - 1])
-            F = np.zeros((n, 8, 8))
-            F[:, :6, :6] = Phi[k - 1]
-            F[:, 6:, 6:] = clock.transition(dt)
-            G8 = np.zeros((8, r + 2))
-            if G is not None:
-                G8[:6, :r] = G
-            w, V = np.linalg.eigh(clock.process_noise(dt))
-            G8[6:, r:] = V * np.sqrt(np.clip(w, 0.0, None))
-            J = _predict_dense_blockdiag(J, F, G8)
+            J = _predict_dense_blockdiag(J, Phi8[k - 1], G8[k - 1])
         H, W = clock_range_jacobian(model, k, r_m[k], ranging)
         J = J + (H.T @ (H.multiply(W[:, None]))).toarray()
         J = 0.5 * (J + J.T)

@@ -463,11 +463,16 @@ class DistributedFilter:
         st.got[:] = 0
         st.n_relinearised += 1
 
-    def _apply(self, st: _State, delta: FloatArray) -> None:
-        """Every satellite moves by its ``delta`` (n, 6, 1 + M)."""
+    def _move(self, st: _State, delta: FloatArray) -> None:
+        """Every satellite moves by its ``delta`` (n, 6, 1 + M): estimate, replicas and its
+        own part of the residual (the neighbours' parts travel as pending moves)."""
         st.x = st.x + delta[:, :, 0]
         st.e = st.e + delta[:, :, 1:]
         st.r = st.r - st.Y.diag @ delta
+
+    def _apply(self, st: _State, delta: FloatArray) -> None:
+        """:meth:`_move`, the moves pending on every out-edge (GBP: no synchroniser)."""
+        self._move(st, delta)
         st.pending = st.pending + delta[self.edges.src]
 
     def _solve(self, st: _State, dmask: np.ndarray) -> None:
@@ -530,9 +535,7 @@ class DistributedFilter:
                     step = self.omega * z
                 delta = np.zeros_like(st.r)
                 delta[idx] = step
-                st.x = st.x + delta[:, :, 0]
-                st.e = st.e + delta[:, :, 1:]
-                st.r = st.r - st.Y.diag @ delta
+                self._move(st, delta)
                 st.steps[idx] += 1
                 # the new moves on the senders' out-edges: synchronised edges hold the moves
                 # of sender steps known + 1 (pending) and known + 2 (pending_hi)

@@ -549,7 +549,7 @@ def joint_pcrb_dense(
             if not sing:
                 Pb = Pk.reshape(n, 6, n, 6)
                 cov[k] = Pb[idx, :, idx, :]
-                null = bool(U.shape[1]) and _modes_null(J, U)
+                null = method == "covariance" and bool(U.shape[1]) and _modes_null(J, U)
                 need = (switch_rcond if switch_rcond is not None
                         else (SWITCH_RCOND_PROJECTED if null else SWITCH_RCOND))
                 if method == "covariance" and k < n_t - 1 and rc >= need:

@@ -16,6 +16,15 @@ class ParameterError(ValueError):
     """
 
 
+class EstimatorDiverged(RuntimeError):
+    """An estimator's estimates left any plausible orbit (the estimator failed, not the
+    input); the CLI reports it in one line with exit code 1.
+
+    Defined here, beside :class:`ParameterError`, so that the CLI catches it without importing
+    the estimators; :mod:`dyncrb.montecarlo.estimators` re-exports it.
+    """
+
+
 def _fmt(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:g}"

@@ -9,12 +9,20 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+if "numpy" not in sys.modules and sys.argv[1:2] == ["simulate"]:
+    # A short process that fills a few hundred MB once: numpy's transparent-hugepage advice
+    # makes each fresh 2 MB page a compaction stall on kernels with THP defrag on madvise
+    # (0.5-1 s of a 1.3 s run measured here); the advice only pays off for long dense work.
+    # numpy reads this variable once, at import.
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 
 from dyncrb import __version__
 from dyncrb._validation import ParameterError
@@ -176,7 +184,10 @@ class _Parser(argparse.ArgumentParser):
         self._negative_number_matcher = re.compile(r"^-(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$")
 
 
-def _build_parser() -> argparse.ArgumentParser:
+def _build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The whole parser; with ``command`` (the sub-command the arguments name), the options
+    of the other sub-commands that would import heavy modules (the Monte Carlo estimators'
+    registry) are left out, so that ``dyncrb simulate`` starts fast."""
     parser = _Parser(
         prog="dyncrb",
         description="Dynamic performance bounds for cooperative localisation of satellite "
@@ -318,7 +329,8 @@ def _build_parser() -> argparse.ArgumentParser:
         "same command again resumes an interrupted run. Writes DIR/summary.json and "
         "DIR/rmse_vs_bound.png.",
     )
-    _add_montecarlo_options(mc)
+    if command in (None, "montecarlo"):
+        _add_montecarlo_options(mc)
 
     s = sub.add_parser(
         "simulate", help="propagate the constellation and write states and elements",
@@ -704,8 +716,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``dyncrb`` command; returns the exit code."""
     import warnings
 
-    parser = _build_parser()
-    args = parser.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    command = words[0] if words and not words[0].startswith("-") else None
+    parser = _build_parser(command)
+    args = parser.parse_args(words)
 
     def one_line_warning(message: Warning | str, category: type[Warning], *_a: object,
                          **_k: object) -> None:
@@ -755,7 +769,7 @@ def _os_error_line(exc: OSError) -> str:
 def _dispatch(args: argparse.Namespace) -> int:
     """Run the command; user errors become one line and exit code 2 (a diverged estimator:
     one line and exit code 1)."""
-    from dyncrb.montecarlo.estimators import EstimatorDiverged
+    from dyncrb._validation import EstimatorDiverged
 
     try:
         _check_out(args)

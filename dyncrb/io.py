@@ -28,14 +28,23 @@ FORMATS = (".csv", ".npz", ".nc")
 
 def trajectory_table(traj: Trajectory, *, gm_m3_s2: float = GM_EARTH_M3_S2) -> np.ndarray:
     """States and elements in output units, shape (n_times, n_sats, 13)."""
-    el = rv_to_elements(traj.r_m, traj.v_m_s, gm_m3_s2)
-    deg = np.degrees
-    return np.concatenate(
-        [traj.r_m / 1e3, traj.v_m_s / 1e3,
-         np.stack([el["a_m"] / 1e3, el["e"], deg(el["inc_rad"]), deg(el["raan_rad"]),
-                   deg(el["argp_rad"]), deg(el["nu_rad"]), deg(el["u_rad"])], -1)],
-        axis=-1,
-    )
+    r, v = traj.r_m, traj.v_m_s
+    out = np.empty((*r.shape[:-1], 13))
+    # blocks of epochs of about 2^16 states: the element formulas' two dozen temporaries
+    # stay small (about 200 MB less peak memory for one orbit of 1584 satellites)
+    step = max(1, (1 << 16) // max(1, r.shape[1]))
+    for k in range(0, r.shape[0], step):
+        blk = slice(k, k + step)
+        o = out[blk]
+        el = rv_to_elements(r[blk], v[blk], gm_m3_s2)
+        np.divide(r[blk], 1e3, out=o[..., 0:3])
+        np.divide(v[blk], 1e3, out=o[..., 3:6])
+        np.divide(el["a_m"], 1e3, out=o[..., 6])
+        o[..., 7] = el["e"]
+        for col, key in enumerate(("inc_rad", "raan_rad", "argp_rad", "nu_rad", "u_rad"),
+                                  start=8):
+            np.degrees(el[key], out=o[..., col])
+    return out
 
 
 def write_trajectory(

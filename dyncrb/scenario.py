@@ -413,7 +413,9 @@ def scenario_from_dict(data: dict[str, Any], base_dir: Path | None = None,
             src.path, src.kind, epoch, drop_unassigned=src.drop_unassigned))
     tt.finish()
     time = TimeGrid(epoch=epoch, scale=scale, duration_s=duration, step_s=step)
-    time.astropy_epoch()  # validates the epoch now, with a clear error
+    from dyncrb.propagation.frames import check_epoch
+
+    check_epoch(epoch, scale)  # validates the epoch now, with a clear error
 
     if src.is_catalogue:
         if "shells" in top.data:

@@ -32,3 +32,36 @@ def test_top_level_import_is_light():
 
 def test_estimators_are_the_only_filterpy_and_gtsam_users():
     assert set(_imported_after("import dyncrb.estimation.factor_graph")) >= {"filterpy", "gtsam"}
+
+
+def _modules_after(stmt: str, names: tuple[str, ...]) -> list[str]:
+    code = (f"import sys; {stmt}; "
+            f"print(','.join(m for m in {names!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    return [m for m in out.stdout.strip().split(",") if m]
+
+
+def test_scenario_load_does_not_import_astropy_time():
+    # a plain ISO UTC epoch is checked without astropy.time (dyncrb simulate never needs it),
+    # once the IERS range is cached (the first run reads the table)
+    _modules_after("from dyncrb.scenario import load_scenario; load_scenario()", ())
+    assert _modules_after("from dyncrb.scenario import load_scenario; load_scenario()",
+                          ("astropy.time",)) == []
+
+
+def test_cli_start_is_lazy():
+    # the parser for `dyncrb simulate` builds without the Monte Carlo registry or SciPy's
+    # statistics (they cost about a second at start-up)
+    stmt = "from dyncrb.cli import _build_parser; _build_parser('simulate')"
+    assert _modules_after(stmt, ("dyncrb.montecarlo", "scipy.stats", "dyncrb.bounds")) == []
+
+
+def test_lazy_top_level_names_resolve():
+    import dyncrb
+
+    for name in dyncrb.__all__:
+        assert getattr(dyncrb, name) is not None, name
+    assert set(dyncrb.__all__) <= set(dir(dyncrb))
+    with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
+        _ = dyncrb.nonexistent

@@ -98,3 +98,24 @@ def test_iers_range_is_cached(tmp_path, monkeypatch):
 
     monkeypatch.setattr(iers.IERS_B, "open", fail)
     assert frames.iers_range_mjd() == first
+
+
+@pytest.mark.parametrize(
+    "epoch",
+    ["2022-03-01T13:23:48.234", "2022-03-01", "2022-03-01 13:23", "2016-12-31T23:59:60",
+     "2022-03-01T13:23:48.1234567891", "2022-02-30", "2022-13-01", "1950-01-01",
+     "2200-01-01T00:00:00", "garbage", "2022-03-01T25:00:00"],
+)
+def test_check_epoch_agrees_with_parse_epoch(epoch):
+    # the fast check (no astropy.time for plain ISO UTC) accepts and refuses as parse_epoch
+    from dyncrb.propagation.frames import check_epoch
+
+    def outcome(fn):
+        try:
+            fn(epoch)
+        except ParameterError as exc:
+            return str(exc)
+        return "ok"
+
+    assert outcome(check_epoch) == outcome(parse_epoch)
+

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from dyncrb._typing import FloatArray
-from dyncrb._validation import ParameterError
+from dyncrb._validation import EstimatorDiverged, ParameterError
 
 if TYPE_CHECKING:
     from dyncrb.measurement.model import Measurements, RangeModel
@@ -268,11 +268,6 @@ def check_run_inputs(model: RangeModel, x0: FloatArray, P0: FloatArray,
         raise ParameterError(f"truth has shape {np.shape(truth)}; expected (n_times, n_sats, "
                              f"{dim}) = ({model.n_times}, {n}, {dim})")
     return x0, P0
-
-
-class EstimatorDiverged(RuntimeError):
-    """An estimator's estimates left any plausible orbit (the estimator failed, not the
-    input); the CLI reports it in one line with exit code 1."""
 
 
 class EstimatorRun(Protocol):

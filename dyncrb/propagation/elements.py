@@ -136,22 +136,32 @@ def rv_to_elements(r_m: FloatArray, v_m_s: FloatArray, gm_m3_s2: float) -> dict[
     """
     r = np.asarray(r_m, dtype=float)
     v = np.asarray(v_m_s, dtype=float)
-    rn = np.linalg.norm(r, axis=-1)
-    v2 = np.einsum("...i,...i->...", v, v)
-    h = np.cross(r, v)
-    hn = np.linalg.norm(h, axis=-1)
-    inc = np.arccos(np.clip(h[..., 2] / hn, -1.0, 1.0))
-    raan = np.arctan2(h[..., 0], -h[..., 1])
-    equatorial = np.hypot(h[..., 0], h[..., 1]) < 1e-12 * hn
-    raan = np.where(equatorial, 0.0, raan)
+    r, v = np.broadcast_arrays(r, v)
+    # component arithmetic: np.cross / einsum / stack on (..., 3) arrays cost 3-5x more here
+    x, y, z = r[..., 0], r[..., 1], r[..., 2]
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    rn = np.sqrt(x * x + y * y + z * z)
+    v2 = vx * vx + vy * vy + vz * vz
+    hx, hy, hz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx  # h = r x v
+    hxy = np.hypot(hx, hy)
+    hn = np.hypot(hxy, hz)
+    inc = np.arccos(np.clip(hz / hn, -1.0, 1.0))
+    equatorial = hxy < 1e-12 * hn  # node on the x-axis
+    raan = np.where(equatorial, 0.0, np.arctan2(hx, -hy))
     a = 1.0 / (2.0 / rn - v2 / gm_m3_s2)
-    evec = np.cross(v, h) / gm_m3_s2 - r / rn[..., None]
-    cO, sO, ci, si = np.cos(raan), np.sin(raan), np.cos(inc), np.sin(inc)
-    node = np.stack([cO, sO, np.zeros_like(cO)], -1)
-    perp = np.stack([-sO * ci, cO * ci, si], -1)  # in-plane, 90 deg ahead of the node
-    u = np.arctan2(np.einsum("...i,...i->...", r, perp), np.einsum("...i,...i->...", r, node))
-    ex = np.einsum("...i,...i->...", evec, node)
-    ey = np.einsum("...i,...i->...", evec, perp)
+    # eccentricity vector e = (v x h) / GM - r / |r|
+    ex_ = (vy * hz - vz * hy) / gm_m3_s2 - x / rn
+    ey_ = (vz * hx - vx * hz) / gm_m3_s2 - y / rn
+    ez_ = (vx * hy - vy * hx) / gm_m3_s2 - z / rn
+    # cos/sin of the node and the inclination straight from h (no trigonometric calls)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cO = np.where(equatorial, 1.0, -hy / hxy)
+        sO = np.where(equatorial, 0.0, hx / hxy)
+    ci, si = hz / hn, hxy / hn
+    # node = (cO, sO, 0); perp = (-sO ci, cO ci, si), in-plane, 90 deg ahead of the node
+    u = np.arctan2(ci * (cO * y - sO * x) + si * z, cO * x + sO * y)
+    ex = cO * ex_ + sO * ey_
+    ey = ci * (cO * ey_ - sO * ex_) + si * ez_
     e = np.hypot(ex, ey)
     argp = np.where(e < 1e-12, 0.0, np.arctan2(ey, ex))
     return {

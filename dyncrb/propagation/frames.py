@@ -25,6 +25,7 @@ frame is therefore consistent with the J2 axis by construction.
 
 from __future__ import annotations
 
+import re
 import warnings
 from pathlib import Path
 from typing import Any
@@ -83,6 +84,44 @@ def parse_epoch(epoch: Any, scale: str = "utc") -> Any:
     return t
 
 
+_ISO_UTC = re.compile(r"\d{4}-\d{2}-\d{2}([T ]\d{2}:\d{2}(:\d{2}(\.\d{1,9})?)?)?")
+
+
+def check_epoch(epoch: str, scale: str = "utc") -> None:
+    """Check that ``epoch`` is a valid time inside the bundled IERS-B range, as
+    :func:`parse_epoch` does, without importing ``astropy.time`` for a plain ISO-8601 UTC
+    string (a scenario load then costs no astropy import; ``dyncrb simulate`` never needs
+    one).  Any other string or scale goes through :func:`parse_epoch` and its errors.
+
+    Parameters
+    ----------
+    epoch : str
+        ISO-8601 time.
+    scale : str
+        Time scale (``"utc"`` by default).
+
+    Raises
+    ------
+    ParameterError
+        As :func:`parse_epoch`.
+    """
+    import datetime
+
+    text = str(epoch)
+    if scale == "utc" and _ISO_UTC.fullmatch(text):
+        try:
+            # leap second 23:59:60, 7+ fraction digits and the like: astropy decides below
+            dt = datetime.datetime.fromisoformat(text[:26])
+        except ValueError:
+            dt = None
+        if dt is not None:
+            mjd = (dt - datetime.datetime(1858, 11, 17)).total_seconds() / 86400.0
+            lo, hi = iers_range_mjd()
+            if lo + 1.0 <= mjd <= hi - 1.0:  # a day inside the table's ends: no doubt
+                return
+    parse_epoch(epoch, scale)
+
+
 def iers_range_mjd() -> tuple[float, float]:
     """First and last MJD of the bundled IERS-B table.
 
@@ -93,10 +132,9 @@ def iers_range_mjd() -> tuple[float, float]:
     import json
     import os
 
-    from astropy.utils import iers
+    from astropy_iers_data import IERS_B_FILE  # the file astropy.utils.iers reads; a light import
 
-    _offline_iers()
-    src = Path(str(iers.IERS_B_FILE))
+    src = Path(str(IERS_B_FILE))
     try:
         st = src.stat()
         key = f"{src}|{st.st_size}|{st.st_mtime_ns}"
@@ -110,6 +148,9 @@ def iers_range_mjd() -> tuple[float, float]:
                 return float(d["lo"]), float(d["hi"])
         except (OSError, ValueError, KeyError, TypeError):
             pass
+    from astropy.utils import iers
+
+    _offline_iers()
     b = iers.IERS_B.open()
     lo, hi = float(b["MJD"][0].value), float(b["MJD"][-1].value)
     if key:
@@ -298,6 +339,7 @@ def teme_to_inertial(
 
 
 __all__ = [
+    "check_epoch",
     "earth_rotation_angle_rad",
     "ecef_to_inertial",
     "era_series_rad",

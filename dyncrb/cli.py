@@ -370,7 +370,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     runtime = time.perf_counter() - t0
     summary = paper_summary(res, runtime_s=runtime)
     _write_summary(out, summary)
-    np.savez_compressed(
+    np.savez(  # uncompressed: zlib would add about a second for 14 MB
         out / "rcrb.npz", t_s=res.t_s, sat_id=np.asarray(res.sat_ids),
         rcrb_anchorless_m=res.rcrb_anchorless_m, rcrb_anchored_m=res.rcrb_anchored_m,
         gs_visible_count=res.gs_visible_count,
@@ -379,8 +379,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         from dyncrb.plotting import render_paper_figures
 
         if not args.quiet:
-            print("rendering figures ...", file=sys.stderr, flush=True)
-        paths = render_paper_figures(res, out)
+            print("rendering 6 figures:", file=sys.stderr, flush=True)
+        paths = render_paper_figures(res, out, progress=not args.quiet)
         summary["figures"] = [p.name for p in paths]
         summary["runtime_with_figures_s"] = time.perf_counter() - t0
         _write_summary(out, summary)

@@ -290,10 +290,15 @@ def test_network_3d(scenario: SimpleNamespace) -> None:
     assert "earth" not in art2
 
 
-def test_render_paper_figures(scenario: SimpleNamespace, tmp_path) -> None:
+def test_render_paper_figures(scenario: SimpleNamespace, tmp_path, capsys) -> None:
     out = tmp_path / "figs" / "nested"
-    paths = render_paper_figures(scenario, out, dpi=50)
+    paths = render_paper_figures(scenario, out, dpi=50, progress=True)
     names = [p.name for p in paths]
+    # one progress line per figure, numbered, with its time
+    lines = capsys.readouterr().err.splitlines()
+    assert [ln.split()[1] for ln in lines] == names
+    assert all(ln.split()[0] == f"[{k}/6]" and ln.endswith(" s") for k, ln in
+               enumerate(lines, start=1))
     assert names == [
         "fig1_network_3d.png",
         "fig2_station_map.png",

@@ -24,12 +24,14 @@ Map panels draw a light land fill and coastlines when the optional package
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from dyncrb._progress import note
 from dyncrb._typing import BoolArray, FloatArray, IntArray
 from dyncrb.constants import R_EARTH_MEAN_M
 from dyncrb.plotting._geo import break_at_wrap, circle_polygons, draw_land, wrap_lon_deg
@@ -626,7 +628,8 @@ def _neighbourhood(links: IntArray, centre: int, hops: int) -> IntArray:
     return nodes
 
 
-def render_paper_figures(result: Any, out_dir: str | Path, *, dpi: int = 120) -> list[Path]:
+def render_paper_figures(result: Any, out_dir: str | Path, *, dpi: int = 120,
+                         progress: bool = False) -> list[Path]:
     """Render the paper's figures of one result as PNG files.
 
     Parameters
@@ -644,6 +647,8 @@ def render_paper_figures(result: Any, out_dir: str | Path, *, dpi: int = 120) ->
         Output folder, created if missing.
     dpi : int
         Resolution of the PNG files.
+    progress : bool
+        Print one line per figure to stderr (``[k/6] fig... .png 1.23 s``).
 
     Returns
     -------
@@ -669,11 +674,15 @@ def render_paper_figures(result: Any, out_dir: str | Path, *, dpi: int = 120) ->
     cov = float(result.gs_coverage_radius_m)
     n_gs = st_lat.size
     paths: list[Path] = []
+    clock = [time.perf_counter()]
 
     def _save(fig: Any, name: str) -> None:
         path = out / name
         fig.savefig(path, dpi=dpi, bbox_inches="tight")
         paths.append(path)
+        now = time.perf_counter()
+        note(f"  [{len(paths)}/6] {name} {now - clock[0]:.2f} s", enabled=progress)
+        clock[0] = now
 
     # Fig. 1: network at t = 0, full view and close-up of the highlighted satellite.
     r0 = np.asarray(result.r_m, dtype=float)[0]

@@ -79,6 +79,7 @@ def test_sparse_equals_dense_anchorless_gauge(case):
     const, _t, tr, Phi, model = case
     sp = joint_pcrb_sparse(const, model, tr.r_m, tr.v_m_s, Phi, gauge="rotation_z")
     de = joint_pcrb_dense(model, tr.r_m, tr.v_m_s, Phi, gauge="rotation_z")
+    assert np.array_equal(sp.singular, de.singular)  # one rule (pcrb.SINGULAR_RCOND)
     ok = ~sp.singular & ~de.singular
     assert ok[-10:].all()
     # the weak x/y-rotation modes (scaled eigenvalues ~1e-10 of the largest) cost digits:
@@ -302,3 +303,34 @@ def test_dense_checkpoint_resumes_an_interrupted_run(case, stations, tmp_path, i
     assert_allclose(again.cov, whole.cov, rtol=1e-12)
     with pytest.raises(ParameterError, match="other inputs"):
         joint_pcrb_dense(*args, G_sat=2.0 * G, checkpoint=path)
+
+
+def test_one_singular_rule_across_paths():
+    # Walker 60/6/1 without stations at 10 s (flat prior): the information stays singular for
+    # minutes and then nearly so (the x/y rotations are weak).  The banded, graph and dense
+    # paths must call the same epochs singular and agree where they are not; before one rule
+    # (an eigenvalue test of the scaled information), the banded path reported bounds from
+    # 610 s and the dense one from 1270 s, 1.2 % apart where both were finite.
+    from dyncrb.bounds.graph import joint_pcrb_graph
+
+    const = Constellation([WalkerShell(6, 10, 1, 550e3, math.radians(53.0))])
+    r0, v0 = initial_states(const, "osculating")
+    t = np.arange(0.0, 1500.0, 10.0)
+    tr = propagate_numerical(r0, v0, t, with_stm=True)
+    links = plus_grid_links(const)
+    act, _ = link_mask(tr.r_m, links, LinkConstraints())
+    model = RangeModel.from_arrays(t, links, act, const.n_sats, SIGMA)
+    Phi = step_transition_matrices(tr.stm)
+    sp = joint_pcrb_sparse(const, model, tr.r_m, tr.v_m_s, Phi, gauge="rotation_z")
+    de = joint_pcrb_dense(model, tr.r_m, tr.v_m_s, Phi, gauge="rotation_z")
+    gr = joint_pcrb_graph(t, tr.r_m, tr.v_m_s, Phi, model.links,
+                          *model.information_blocks(tr.r_m), gauge="rotation_z")
+    assert de.singular[:100].all()  # the singular phase is long
+    assert not de.singular[-20:].any()  # and ends inside the span
+    assert np.array_equal(sp.singular, de.singular)
+    assert np.array_equal(gr.singular, de.singular)
+    ok = ~de.singular
+    ref = de.position_rcrb_m()[ok]
+    # at the threshold (scaled eigenvalue 1e-12) an inverse keeps about four digits
+    assert_allclose(sp.position_rcrb_m()[ok], ref, rtol=1e-3)
+    assert_allclose(gr.position_rcrb_m()[ok], ref, rtol=1e-3)

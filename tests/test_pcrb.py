@@ -8,11 +8,14 @@ from numpy.testing import assert_allclose
 
 from dyncrb import ParameterError
 from dyncrb.bounds.pcrb import (
+    SINGULAR_RCOND,
     covariance_bound,
+    gauge_weights,
     information_from_covariance,
     noise_factor,
     pcrb_information,
     predict_information,
+    singular_by_rule,
     white_acceleration_factor,
     white_acceleration_q,
 )
@@ -179,3 +182,52 @@ def test_large_singular_information_is_flagged_without_an_inverse():
     assert sing.tolist() == [True, False]
     assert np.isinf(P[0]).all()
     assert_allclose(P[1], 0.25 * np.eye(20))
+
+
+def _with_spectrum(rng, eigenvalues):
+    """A unit-diagonal-scaled SPD matrix's unscaled version with a prescribed scaled spectrum
+    (up to the rescaling to unit diagonal, which moves eigenvalues by at most a factor d)."""
+    d = len(eigenvalues)
+    Q, _ = np.linalg.qr(rng.standard_normal((d, d)))
+    A = (Q * np.asarray(eigenvalues)) @ Q.T
+    scale = np.exp(rng.uniform(-8, 8, d))  # units: metres against metres per second
+    return scale[:, None] * A * scale[None, :]
+
+
+@pytest.mark.parametrize("lam", [1e-9, 3e-12, 1e-12 * 1.5, 5e-13, 1e-14])
+def test_small_matrix_rule_is_the_eigenvalue_rule(rng, lam):
+    # the vectorised Cholesky path decides as the smallest eigenvalue of the scaled matrix
+    mats = np.stack([_with_spectrum(rng, [lam, 0.3, 1.0, 2.0, 1.5, 1.2]) for _ in range(40)])
+    _, sing = covariance_bound(mats)
+    d = np.sqrt(np.diagonal(mats, axis1=1, axis2=2))
+    lam_min = np.linalg.eigvalsh(mats / d[:, :, None] / d[:, None, :])[:, 0]
+    decided = np.abs(np.log(lam_min / SINGULAR_RCOND)) > 1e-6  # not within rounding of it
+    assert np.array_equal(sing[decided], ~(lam_min[decided] > SINGULAR_RCOND))
+
+
+@pytest.mark.parametrize("gauge", [False, True])
+@pytest.mark.parametrize("lam", [1e-8, 4e-12, 2e-13])
+def test_singular_by_rule_matches_dense_eigenvalues(rng, gauge, lam):
+    # the factorisation paths' rule (trace band + Lanczos) against eigvalsh of the dense
+    # gauge-weighted, unit-diagonal matrix, as joint_pcrb_dense forms it
+    n = 60
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    spec = np.concatenate([[lam], rng.uniform(0.2, 3.0, n - 1)])
+    if gauge:  # an exact null mode U = Q[:, 0]; J^+ from the spectrum
+        spec = np.concatenate([[0.0], spec[:-1]])
+        inv = np.concatenate([[0.0], 1.0 / spec[1:]])
+        J, Jp, U = (Q * spec) @ Q.T, (Q * inv) @ Q.T, Q[:, :1]
+    else:  # positions and velocities in different units
+        dsc = np.exp(rng.uniform(-3, 3, n))
+        J = dsc[:, None] * ((Q * spec) @ Q.T) * dsc[None, :]
+        Jp = ((Q / spec) @ Q.T) / dsc[:, None] / dsc[None, :]
+        U = np.zeros((n, 0))
+    sing, lam_rule = singular_by_rule(np.diagonal(Jp), np.diagonal(J), U, lambda y: Jp @ y)
+    w = gauge_weights(np.diagonal(J), U) if gauge else np.zeros(0)
+    M = J + (U * w) @ U.T
+    dm = np.sqrt(np.diagonal(M))
+    eig = np.linalg.eigvalsh(M / dm[:, None] / dm[None, :])
+    lam_dense = eig[0]
+    assert sing == (not lam_dense > SINGULAR_RCOND)
+    # the eigenvalue, or its lower bound 1 / T; eigvalsh is accurate to n eps |M_s|, absolute
+    assert lam_rule <= lam_dense + n * np.finfo(float).eps * eig[-1]

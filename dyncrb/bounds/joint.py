@@ -48,7 +48,7 @@ from dyncrb.bounds.dense_kernels import (
     range_update,
     symmetrise_from_upper,
 )
-from dyncrb.bounds.pcrb import covariance_bound_conditioned
+from dyncrb.bounds.pcrb import covariance_bound_conditioned, gauge_weights, singular_by_rule
 from dyncrb.constellation.walker import Constellation
 from dyncrb.measurement.model import RangeModel
 
@@ -197,11 +197,16 @@ def _pinned_coordinates(U: FloatArray) -> IntArray:
 
 
 def _invert_blocks(layout: _PlaneLayout, diag: FloatArray, upper: FloatArray,
-                   corner: FloatArray, U: FloatArray) -> FloatArray:
-    """Diagonal 6x6 blocks of J^{-1} (no gauge) or of J^+ (gauge modes U), shape (n, 6, 6)."""
+                   corner: FloatArray, U: FloatArray, sc: FloatArray) -> tuple[FloatArray, Any]:
+    """Diagonal 6x6 blocks of J^{-1} (no gauge) or of J^+ (gauge modes U), shape (n, 6, 6),
+    and the map ``y -> J^+ y`` (for the singularity rule).
+
+    ``diag``, ``upper``, ``corner`` are the plane blocks of the unit-diagonal ``S J S``
+    (``sc``, shape (6 n,), the diagonal of ``S``): the factorisation of the scaled matrix keeps
+    the digits that the units of positions and velocities would cost."""
     P, S, b = layout.P, layout.S, layout.b
     n = P * S
-    pins = _pinned_coordinates(U)
+    pins = _pinned_coordinates(U / sc[:, None])  # a null vector of S J S is S^-1 U
     if pins.size:
         diag, upper, corner = diag.copy(), upper.copy(), corner.copy()
         for k in pins:
@@ -218,23 +223,38 @@ def _invert_blocks(layout: _PlaneLayout, diag: FloatArray, upper: FloatArray,
             if blk == P - 1:
                 corner[:, loc] = 0.0
     fact = CyclicBlockTridiagonal(diag, upper, corner)
-    Gd = fact.inverse_diagonal_blocks()  # (P, b, b)
+    Gd = fact.inverse_diagonal_blocks()  # (P, b, b), scaled
     idx = np.arange(S)
     G = Gd.reshape(P, S, 6, S, 6)[:, idx, :, idx, :].transpose(1, 0, 2, 3).reshape(n, 6, 6)
-    if not pins.size:
-        return G
-    # zero the pinned coordinates: G is then a generalised inverse of J
+    # zero the pinned coordinates: S G S is then a generalised inverse of J
     for k in pins:
         G[k // 6, k % 6, :] = 0.0
         G[k // 6, :, k % 6] = 0.0
-    GU = fact.solve(U)
+    s6 = sc.reshape(n, 6)
+    G = s6[:, :, None] * G * s6[:, None, :]
+
+    def apply_pinv(y: FloatArray) -> FloatArray:
+        if not pins.size:
+            return sc * fact.solve(sc * y)
+        y = sc * (y - U @ (U.T @ y))
+        y[pins] = 0.0
+        g = fact.solve(y)
+        g[pins] = 0.0
+        g = sc * g
+        return g - U @ (U.T @ g)
+
+    if not pins.size:
+        return G, apply_pinv
+    GU = fact.solve(U * sc[:, None])
     GU[pins] = 0.0
+    GU = GU * sc[:, None]
     UtGU = U.T @ GU
     Ub = U.reshape(n, 6, -1)
     GUb = GU.reshape(n, 6, -1)
     corr = (-Ub @ np.swapaxes(GUb, -1, -2) - GUb @ np.swapaxes(Ub, -1, -2)
             + Ub @ UtGU @ np.swapaxes(Ub, -1, -2))
-    return G + corr
+    out = G + corr
+    return 0.5 * (out + np.swapaxes(out, -1, -2)), apply_pinv
 
 
 def rayleigh_quotient_scaled(D: FloatArray, L: FloatArray, links: IntArray,
@@ -380,10 +400,22 @@ def _joint_pcrb_sparse(layout: _PlaneLayout, model: RangeModel, r_m: FloatArray,
         if _has_null_rigid_mode(D, L, links, r_m[k], v_m_s[k], U):
             singular[k] = True  # an exactly unobservable rotation not removed by the gauge
         else:
+            dg = np.diagonal(D, axis1=1, axis2=2)
+            s6 = 1.0 / np.sqrt(np.where(dg > 0, dg, 1.0))
+            Ds = s6[:, :, None] * D * s6[:, None, :]
+            Ls = s6[links[:, 0], :, None] * L * s6[links[:, 1], None, :]
             try:
-                cov[k] = _invert_blocks(layout, *layout.assemble(D, L), U)
+                G, apply_pinv = _invert_blocks(layout, *layout.assemble(Ds, Ls), U,
+                                               s6.reshape(-1))
             except NotPositiveDefiniteError:
                 singular[k] = True
+            else:
+                # the rule every path applies (pcrb.SINGULAR_RCOND)
+                sing, _ = singular_by_rule(np.diagonal(G, axis1=1, axis2=2).reshape(-1),
+                                           dg.reshape(-1), U, apply_pinv)
+                singular[k] = sing
+                if not sing:
+                    cov[k] = G
         if progress is not None:
             progress(k + 1, n_t)
     final = joint_information_dense(D, L, links) if keep_final_information else None
@@ -610,8 +642,7 @@ def joint_pcrb_dense(
                 # (the modes are given the weight of a unit-diagonal scaling of J, so that
                 # the test of the scaled matrix's conditioning is about J off the modes)
                 Pi = np.eye(6 * n) - U @ U.T
-                d = np.diagonal(J)
-                w = 1.0 / np.einsum("ir,i->r", U**2, 1.0 / np.where(d > 0, d, 1.0))
+                w = gauge_weights(np.diagonal(J), U)
                 Pk, sing, rc = covariance_bound_conditioned(Pi @ J @ Pi + (U * w) @ U.T)
                 Pk = Pi @ Pk @ Pi if not sing else Pk
             else:

@@ -56,6 +56,99 @@ def _sym(A: FloatArray) -> FloatArray:
     return 0.5 * (A + np.swapaxes(A, -1, -2))
 
 
+SINGULAR_RCOND = 1e-12
+"""The one rule for "singular" on every path (per satellite, sparse joint, graph, dense joint):
+the information counts as singular when the smallest eigenvalue of its unit-diagonal scaling
+``D^{-1/2} M D^{-1/2}`` is below this, where ``M`` is the information with any gauge modes
+given the weight of a unit-diagonal coordinate (:func:`gauge_weights`) and ``D = diag(M)``.
+Eigenvalues are independent of the elimination order, so a banded, a graph-ordered and a dense
+factorisation classify an epoch alike; and below it an inverse keeps fewer than about four
+significant digits."""
+
+
+def gauge_weights(J_diag: FloatArray, U: FloatArray) -> FloatArray:
+    """Weights ``w`` of the gauge modes ``U`` in ``M = Pi J Pi + U diag(w) U^T``: each mode
+    gets the information a unit-diagonal scaling of ``J`` would give it,
+    ``w_r = 1 / sum_i U_ir^2 / J_ii``.
+
+    Parameters
+    ----------
+    J_diag : ndarray, shape (N,)
+        Diagonal of the information (positive).
+    U : ndarray, shape (N, r)
+        Orthonormal gauge modes.
+
+    Returns
+    -------
+    ndarray, shape (r,)
+    """
+    d = np.asarray(J_diag, dtype=float)
+    return 1.0 / np.einsum("ir,i->r", U**2, 1.0 / np.where(d > 0, d, 1.0))
+
+
+def singular_by_rule(pinv_diag: FloatArray, J_diag: FloatArray, U: FloatArray,
+                     apply_pinv: Any, *, rcond: float = SINGULAR_RCOND) -> tuple[bool, float]:
+    """Apply the singularity rule (:data:`SINGULAR_RCOND`) to a bound computed by a
+    factorisation, without forming the dense matrix.
+
+    With ``M_s`` the unit-diagonal gauge-weighted information and ``T = tr(M_s^{-1})``,
+    ``1 / T <= lambda_min(M_s) <= N / T``: ``T <= 1 / rcond`` is regular and
+    ``T > N / rcond`` singular at no cost; in between, Lanczos iterations on ``M_s^{-1}``
+    (:func:`scipy.sparse.linalg.eigsh`, a few products with ``apply_pinv``) give
+    ``lambda_min``.  ``M^{-1} = J^+ + U diag(1/w) U^T`` because the modes span the null space
+    of ``J`` (the paths that call this remove exactly unobservable modes only).
+
+    Parameters
+    ----------
+    pinv_diag : ndarray, shape (N,)
+        Diagonal of ``J^+`` (``J^{-1}`` without gauge modes).
+    J_diag : ndarray, shape (N,)
+        Diagonal of ``J``.
+    U : ndarray, shape (N, r)
+        Orthonormal gauge modes (r may be 0).
+    apply_pinv : callable
+        ``y -> J^+ y`` for ``y`` of shape (N,).
+    rcond : float
+        The threshold on the smallest scaled eigenvalue.
+
+    Returns
+    -------
+    singular : bool
+    lambda_min : float
+        The smallest scaled eigenvalue where computed, else its lower bound ``1 / T``.
+    """
+    d = np.asarray(J_diag, dtype=float)
+    if not np.all(d > 0) or not np.all(np.isfinite(pinv_diag)):
+        return True, 0.0
+    w = gauge_weights(d, U) if U.shape[1] else np.zeros(0)
+    m_diag = d + (U**2) @ w
+    minv_diag = np.asarray(pinv_diag, dtype=float) + (U**2) @ (1.0 / w if w.size else w)
+    tr_inv = float(np.sum(minv_diag * m_diag))  # M_s^{-1} = D^{1/2} M^{-1} D^{1/2}
+    n = d.size
+    if not tr_inv > 0:
+        return True, 0.0
+    if tr_inv <= 1.0 / rcond:
+        return False, 1.0 / tr_inv
+    if tr_inv > n / rcond:
+        return True, 1.0 / tr_inv
+    from scipy.sparse.linalg import LinearOperator, eigsh
+
+    sc = np.sqrt(m_diag)
+
+    def matvec(x: FloatArray) -> FloatArray:
+        y = sc * np.ravel(x)
+        out = apply_pinv(y)
+        if U.shape[1]:
+            out = out + U @ ((U.T @ y) / w)
+        return sc * out
+
+    op = LinearOperator((n, n), matvec=matvec, dtype=float)
+    lam = eigsh(op, k=1, which="LA", tol=1e-6, return_eigenvectors=False,
+                v0=np.full(n, 1.0 / np.sqrt(n)))
+    lam_min = 1.0 / float(lam[0])
+    return not lam_min > rcond, lam_min
+
+
 def noise_factor(Q: FloatArray, *, rtol: float = 1e-14) -> FloatArray:
     """A factor ``G`` with ``G G^T = Q`` for a symmetric PSD ``Q`` (possibly singular).
 
@@ -239,11 +332,13 @@ def _small_cholesky_inverse(A: FloatArray, rcond: float) -> tuple[FloatArray, Fl
 def covariance_bound(J: FloatArray, *, rcond: float = 1e-12) -> tuple[FloatArray, FloatArray]:
     """Invert information matrices (..., d, d); singular ones give ``inf`` and a flag.
 
-    The test for singularity is scale-free: ``J`` is first scaled to unit diagonal
-    (``D^{-1/2} J D^{-1/2}``, so that position and velocity units do not matter).  For small
-    matrices (d <= 8, the per-satellite case) a column-vectorised Cholesky is used and a
-    matrix counts as singular when a squared pivot of the scaled matrix is below ``rcond``;
-    for larger ones, when the smallest eigenvalue of the scaled matrix is.
+    The test for singularity is the rule of every path (:data:`SINGULAR_RCOND`): the smallest
+    eigenvalue of ``J`` scaled to unit diagonal (``D^{-1/2} J D^{-1/2}``, so that position and
+    velocity units do not matter) below ``rcond``.  For small matrices (d <= 8, the
+    per-satellite case) a column-vectorised Cholesky inverts; a pivot below ``rcond`` means
+    singular, and otherwise ``T = tr`` of the scaled inverse decides (``1/T <= lambda_min <=
+    d/T``), with ``eigvalsh`` only where the band leaves it open; for larger matrices,
+    ``eigvalsh``.
 
     Returns
     -------
@@ -287,7 +382,13 @@ def _covariance_block(J: FloatArray, rcond: float, with_eigenvalues: bool = Fals
     eye = np.eye(dim)
     if dim <= 8:
         Js = np.where(bad_diag[..., None, None], eye, Js)
-        Pi, sing = _small_cholesky_inverse(Js, rcond)
+        Pi, sing = _small_cholesky_inverse(Js, rcond)  # a pivot below rcond: lambda_min is too
+        # the rule on the eigenvalues (SINGULAR_RCOND): 1/T <= lambda_min <= d/T, T = tr Pi
+        tr_inv = np.trace(Pi, axis1=-2, axis2=-1)
+        undecided = ~sing & ~bad_diag & (tr_inv > 1.0 / rcond) & (tr_inv <= dim / rcond)
+        sing = sing | (tr_inv > dim / rcond)
+        if np.any(undecided):
+            sing[undecided] = ~(np.linalg.eigvalsh(Js[undecided])[..., 0] > rcond)
         singular = bad_diag | sing
     else:
         w = np.linalg.eigvalsh(Js)
@@ -304,12 +405,15 @@ def _covariance_block(J: FloatArray, rcond: float, with_eigenvalues: bool = Fals
 
 
 __all__ = [
+    "SINGULAR_RCOND",
     "covariance_bound",
     "covariance_bound_conditioned",
+    "gauge_weights",
     "information_from_covariance",
     "noise_factor",
     "pcrb_information",
     "predict_information",
+    "singular_by_rule",
     "white_acceleration_factor",
     "white_acceleration_q",
 ]

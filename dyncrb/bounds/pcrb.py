@@ -143,7 +143,8 @@ def singular_by_rule(pinv_diag: FloatArray, J_diag: FloatArray, U: FloatArray,
         return sc * out
 
     op = LinearOperator((n, n), matvec=matvec, dtype=float)
-    lam = eigsh(op, k=1, which="LA", tol=1e-6, return_eigenvectors=False,
+    # a threshold decision needs no more than three digits of the eigenvalue
+    lam = eigsh(op, k=1, which="LA", tol=1e-3, ncv=8, return_eigenvectors=False,
                 v0=np.full(n, 1.0 / np.sqrt(n)))
     lam_min = 1.0 / float(lam[0])
     return not lam_min > rcond, lam_min

@@ -238,6 +238,10 @@ def test_schedule_and_message_sizes():
     lossy = bytes_per_link_epoch(10, "chebyshev", 128, 0.1)
     assert lossy["solver"] == 2 * 10 * (2 * 6 * 129 + 1) * 8
     assert lossy["range_exchange"] == cheb["range_exchange"]
+    with pytest.raises(ParameterError, match="solver = 'cg' is not one of"):
+        bytes_per_link_epoch(10, "cg", 128)
+    with pytest.raises(ParameterError, match="message_loss"):
+        bytes_per_link_epoch(10, "jacobi", 128, 1.0)
 
 
 def test_the_light_solver_list_is_the_filters():

@@ -24,10 +24,12 @@ class PerSatelliteBound:
     Attributes
     ----------
     t_s : ndarray, shape (n_times,)
-    information : ndarray, shape (n_times, n_sats, 6, 6)
-        ``J_k`` [1/m^2, s^2/m^2 ...] including the measurements of epoch k.
-    cov : ndarray, shape (n_times, n_sats, 6, 6)
-        ``J_k^{-1}``; ``inf`` where singular.
+    information : ndarray, shape (n_times, n_sats, d, d)
+        ``J_k`` [1/m^2, s^2/m^2 ...] including the measurements of epoch k; ``d = 6`` for the
+        orbit states ``[r, v]``, 8 with clock states
+        (:func:`~dyncrb.bounds.clock_crb.per_satellite_pcrb_with_clock`).
+    cov : ndarray, shape (n_times, n_sats, d, d)
+        ``J_k^{-1}``; ``inf`` where singular (:data:`~dyncrb.bounds.pcrb.SINGULAR_RCOND`).
     singular : ndarray of bool, shape (n_times, n_sats)
     """
 

@@ -227,8 +227,7 @@ def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
     rounds : int
         Solver rounds per epoch.
     solver : {"chebyshev", "jacobi", "gbp"}
-        The message-passing solver (any name other than ``"gbp"`` is counted as Chebyshev or
-        Jacobi; not checked).
+        The message-passing solver.
     replicas : int
         Error replicas ``M`` carried beside the estimate.
     message_loss : float, default 0.0
@@ -240,7 +239,18 @@ def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
     dict of str to int
         Bytes per active link and epoch, both directions: ``range_exchange``, ``solver``
         and their sum ``total``, and ``estimate_only_total`` (the same with ``replicas = 0``).
+
+    Raises
+    ------
+    ParameterError
+        For a solver not in :data:`SOLVERS`, negative rounds or replicas, or a loss
+        probability outside [0, 1).
     """
+    if solver not in SOLVERS:
+        raise ParameterError(f"solver = {solver!r} is not one of {', '.join(SOLVERS)}")
+    check_int("rounds", rounds, low=0)
+    check_int("replicas", replicas, low=0)
+    check_range("message_loss", message_loss, low=0.0, high=1.0, high_inclusive=False)
     moves = 2 if (message_loss > 0 and solver != "gbp") else 1
 
     def per(C: int) -> dict[str, int]:

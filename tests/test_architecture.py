@@ -65,3 +65,14 @@ def test_lazy_top_level_names_resolve():
     assert set(dyncrb.__all__) <= set(dir(dyncrb))
     with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
         _ = dyncrb.nonexistent
+    # the three lists agree: __all__, the lazy table and the imports static analysers see
+    import ast
+    import inspect
+
+    assert set(dyncrb.__all__) == {*dyncrb._EXPORTS, "__version__"}
+    tree = ast.parse(inspect.getsource(dyncrb))
+    block = next(n for n in tree.body if isinstance(n, ast.If)
+                 and getattr(n.test, "id", "") == "TYPE_CHECKING")
+    static = {a.name: node.module for node in block.body if isinstance(node, ast.ImportFrom)
+              for a in node.names}
+    assert static == dyncrb._EXPORTS

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from filterpy.kalman import ExtendedKalmanFilter
 
+from dyncrb._validation import ParameterError
 from dyncrb.bounds.dynamic import per_satellite_pcrb
 from dyncrb.bounds.fim import per_satellite_fim
 from dyncrb.bounds.joint import joint_pcrb_dense, step_transition_matrices
@@ -281,6 +282,19 @@ def test_incremental_smoother_refuses_deterministic_dynamics(small_problem):
     _, meas, x0 = trial_truth_and_measurements(pb, 0)
     with pytest.raises(ValueError, match="q > 0"):
         incremental_smoother(pb.model, x0, pb.P0, meas, q_m2_s3=0.0)
+
+
+def test_smoothers_check_their_inputs_as_the_filters(small_problem):
+    from dyncrb.estimation.factor_graph import run_smoother
+
+    pb = small_problem()
+    truth, meas, x0 = trial_truth_and_measurements(pb, 0)
+    with pytest.raises(ParameterError, match="x0"):
+        run_smoother("fg-batch", pb.model, x0[:-1], pb.P0, meas, q_m2_s3=0.0)
+    with pytest.raises(ParameterError, match="truth"):
+        run_smoother("fg-batch", pb.model, x0, pb.P0, meas, q_m2_s3=0.0, truth=truth[:-1])
+    with pytest.raises(ParameterError, match=r"P0 has shape \(2, 6, 6\)"):
+        run_smoother("fg-batch", pb.model, x0, np.stack([pb.P0] * 2), meas, q_m2_s3=0.0)
 
 
 # --- the consistent decentralised filter (neighbourhood EKFs, covariance intersection) ---

@@ -47,6 +47,7 @@ from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
 from dyncrb.montecarlo.estimators import (
     FilterRecord,
     block_diagonal,
+    check_run_inputs,
     nees_blocks,
     quadratic_form,
 )
@@ -659,11 +660,17 @@ def run_smoother(kind: str, model: RangeModel, x0: FloatArray, P0: FloatArray,
     ------
     ParameterError
         For an unknown ``kind``, ``window_epochs != 0`` with ``"fg-batch"``,
-        ``q_m2_s3 <= 0`` with ``"fg-incremental"``, or ``"fg-batch"`` with ``q_m2_s3 > 0``
-        on a non-uniform time grid.
+        ``q_m2_s3 <= 0`` with ``"fg-incremental"``, ``"fg-batch"`` with ``q_m2_s3 > 0``
+        on a non-uniform time grid, or ``x0``, ``P0``, ``meas`` or ``truth`` of the wrong
+        shape (the filters' check, :func:`~dyncrb.montecarlo.estimators.check_run_inputs`;
+        ``P0`` one (6, 6) matrix for all satellites).
     """
     if kind not in SMOOTHERS:
         raise ParameterError(f"smoother = {kind!r} is not one of {', '.join(SMOOTHERS)}")
+    if np.shape(P0) != (6, 6):
+        raise ParameterError(f"P0 has shape {np.shape(P0)}; the smoothers take one (6, 6) "
+                             "prior covariance for every satellite")
+    check_run_inputs(model, x0, P0, meas, truth)
     if kind == "fg-incremental":
         return incremental_smoother(model, x0, P0, meas, q_m2_s3=q_m2_s3, truth=truth,
                                     lag_epochs=window_epochs or 6, rtol=rtol,

@@ -282,6 +282,9 @@ def test_incremental_smoother_refuses_deterministic_dynamics(small_problem):
     _, meas, x0 = trial_truth_and_measurements(pb, 0)
     with pytest.raises(ValueError, match="q > 0"):
         incremental_smoother(pb.model, x0, pb.P0, meas, q_m2_s3=0.0)
+    uneven = pb.model.subset(epochs=np.array([0, 1, 3]))
+    with pytest.raises(ParameterError, match="fg-incremental needs a uniform time grid"):
+        incremental_smoother(uneven, x0, pb.P0, meas, q_m2_s3=1e-6)
 
 
 def test_smoothers_check_their_inputs_as_the_filters(small_problem):

@@ -501,8 +501,8 @@ def incremental_smoother(model: RangeModel, x0: FloatArray, P0: FloatArray,
     NEES).  Needs ``q > 0``: with deterministic dynamics the dynamics factors have no noise.
     ``keep_covariance`` keeps the block-diagonal of those marginals in the record.
 
-    The step ``dt``, of the process noise and of the lag, is the model's first; the grid is
-    taken to be uniform (not checked).  iSAM2 factorises by QR.
+    The step ``dt``, of the process noise and of the lag, is the model's (a uniform grid,
+    checked).  iSAM2 factorises by QR.
 
     Parameters
     ----------
@@ -542,7 +542,7 @@ def incremental_smoother(model: RangeModel, x0: FloatArray, P0: FloatArray,
     Raises
     ------
     ParameterError
-        For ``q_m2_s3 <= 0``.
+        For ``q_m2_s3 <= 0``, or a time grid that is not uniform.
 
     References
     ----------
@@ -557,7 +557,11 @@ def incremental_smoother(model: RangeModel, x0: FloatArray, P0: FloatArray,
                              "q = 0")
     s = model
     n, n_t = s.n_sats, s.n_times
-    dt = float(s.t_s[1] - s.t_s[0]) if n_t > 1 else 1.0
+    steps = np.diff(s.t_s)
+    if steps.size and np.ptp(steps) > 1e-9 * steps[0]:
+        raise ParameterError("fg-incremental needs a uniform time grid (its process noise and "
+                             "lag use one step)")
+    dt = float(steps[0]) if steps.size else 1.0
     params = gtsam.ISAM2Params()
     params.setRelinearizeThreshold(relinearize_threshold)
     params.setFactorization("QR")  # the whitened system spans ~10 orders of magnitude

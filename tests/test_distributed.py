@@ -60,6 +60,32 @@ def test_with_enough_rounds_it_is_the_centralised_filter(scenario_path):
     assert np.abs(rec10.x[..., :3] - ekf.x[..., :3]).max() > 100 * diff
 
 
+def test_the_exchange_step_is_delivered_by_the_exchange_and_shortens_the_lag(scenario_path):
+    # the range exchange carries a solver step (docs/distributed.md): with many rounds the
+    # filter is still the centralised one (the step's moves are all delivered, none twice),
+    # and with 10 rounds from a kilometre prior the 11th step brings it closer to it
+    kw = {"second_order": False, "relinearise_s": None, "replicas": 8}
+
+    def off(prior_m, **extra):
+        pb, truth, meas, x0 = _problem(scenario_path, prior_m=prior_m)
+        ekf = JointEKF(pb.model).run(x0, pb.P0, meas, truth=truth)
+        f = DistributedFilter(pb.model, **kw, **extra)
+        rec = f.run(x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(0))
+        d = np.sqrt(((rec.x[..., :3] - ekf.x[..., :3]) ** 2).sum(-1).mean(-1))
+        return d, np.sqrt(ekf.pos_err2.mean()), f
+
+    many, err, f = off(10.0, rounds=300)  # (from 1 km the spectrum's low end needs more)
+    assert f.steps_per_epoch == 301
+    assert many[1:].max() < 1e-3 * err  # measured: 5.5e-4
+    with_step, _, f = off(1000.0)
+    without, _, g = off(1000.0, exchange_step=False)
+    assert (f.steps_per_epoch, g.steps_per_epoch) == (11, 10)
+    # measured: the RMS distance to the centralised estimate over the last half is 0.71 of
+    # the distance without the exchange step
+    half = slice(with_step.size // 2, None)
+    assert np.sqrt(np.mean(with_step[half] ** 2)) < 0.95 * np.sqrt(np.mean(without[half] ** 2))
+
+
 def test_replica_covariances_estimate_the_centralised_covariances(scenario_path):
     pb, truth, meas, x0 = _problem(scenario_path)
     M, n_t = 1024, 6
@@ -227,17 +253,22 @@ def test_schedule_and_message_sizes():
     assert relinearisation_epochs(t, None) == []
     assert relinearisation_epochs(t, 250.0, 1e-6) == []
     cheb = bytes_per_link_epoch(10, "chebyshev", 128)
-    # each direction: the range exchange and 10 rounds of 6 x 129 float64
-    assert cheb["range_exchange"] == 2 * 6 * 129 * 8
+    # each direction: the range exchange (estimate and the exchange step's move) and 10 rounds
+    # of 6 x 129 float64
+    assert cheb["range_exchange"] == 2 * 2 * 6 * 129 * 8
     assert cheb["solver"] == 2 * 10 * 6 * 129 * 8
-    assert cheb["total"] == 2 * 11 * 6 * 129 * 8 == 136_224
-    assert cheb["estimate_only_total"] == 2 * 11 * 6 * 8
+    assert cheb["total"] == 2 * 12 * 6 * 129 * 8 == 148_608
+    assert cheb["estimate_only_total"] == 2 * 12 * 6 * 8
+    plain = bytes_per_link_epoch(10, "chebyshev", 128, exchange_step=False)
+    assert plain["total"] == 2 * 11 * 6 * 129 * 8 == 136_224
     gbp = bytes_per_link_epoch(10, "gbp", 128)
     assert gbp["solver"] == 2 * 10 * (21 + 6 * 129) * 8
-    # on lossy links a message carries the last two moves and the sender's step count
+    assert gbp["range_exchange"] == 2 * 2 * 6 * 129 * 8  # GBP's move travels with it
+    # on lossy links a message, the exchange included, carries the last two moves and the
+    # sender's step count
     lossy = bytes_per_link_epoch(10, "chebyshev", 128, 0.1)
     assert lossy["solver"] == 2 * 10 * (2 * 6 * 129 + 1) * 8
-    assert lossy["range_exchange"] == cheb["range_exchange"]
+    assert lossy["range_exchange"] == 2 * (6 * 129 + 2 * 6 * 129 + 1) * 8
     with pytest.raises(ParameterError, match="solver = 'cg' is not one of"):
         bytes_per_link_epoch(10, "cg", 128)
     with pytest.raises(ParameterError, match="message_loss"):

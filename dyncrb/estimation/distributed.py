@@ -27,6 +27,14 @@ A satellite knows a neighbour's estimate as last received; the neighbour's later
 arrives.  Every range exchange carries the two ends' estimates (a time-of-arrival range needs a
 packet exchange anyway), so both ends linearise a range at the same point.
 
+The range exchange carries a solver step too (``exchange_step``, default on for Chebyshev and
+Jacobi): before it, every satellite takes one step on its predicted residual and the exchange
+delivers that move, so an epoch has ``rounds + 1`` steps from the same ``rounds + 1`` messages
+per link (larger exchange messages, :func:`bytes_per_link_epoch`).  Measured on Walker 12 x 10
+(20 trials, q = 0): the pooled RMSE / joint PCRB over t >= 1000 s is 1.151 with 10 steps per
+epoch, 1.089 with 11, 1.067 with 12 and 1.041 with 20 (``docs/distributed.md``): the early lag
+is set by the steps per epoch.
+
 Lost messages (``message_loss``) are handled by a synchroniser: a satellite takes its next
 solver step only when it holds every active neighbour's moves up to its own step count, so the
 Chebyshev (or Jacobi) iterates are exactly the lossless ones, reached after more rounds (a
@@ -98,8 +106,8 @@ covariance (the replicas), and it costs accuracy (measured).  Relinearisation ne
 Rounds and bytes
 ----------------
 Per epoch: one range exchange per active link (each end's estimate and replicas, ``6 (1 + M)``
-numbers), then ``rounds`` solver rounds of ``6 (1 + M)`` numbers (GBP: plus a 21-number
-precision).  :meth:`DistributedFilter.bytes_per_link_epoch` counts them (float64, both
+numbers, and the move of the exchange step), then ``rounds`` solver rounds of ``6 (1 + M)``
+numbers (GBP: plus a 21-number precision).  :meth:`DistributedFilter.bytes_per_link_epoch` counts them (float64, both
 directions).
 
 Units: metres, seconds; states ``[r, v]`` in the propagation frame.
@@ -211,16 +219,22 @@ def relinearisation_epochs(t_s: FloatArray, first_s: float | None, q_m2_s3: floa
 
 
 def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
-                         message_loss: float = 0.0) -> dict[str, int]:
+                         message_loss: float = 0.0, exchange_step: bool = True
+                         ) -> dict[str, int]:
     """Bytes per active link and epoch, both directions, float64: the range exchange (each
-    end's estimate and replicas) and the solver rounds; ``estimate_only_total`` is what the
-    same rounds would cost without the replicas.  On lossy links (``message_loss > 0``) a
-    Chebyshev or Jacobi message carries the sender's last two moves and its step count (the
-    synchroniser of :meth:`DistributedFilter._solve_synchronised`); without losses one move.
+    end's estimate and replicas, and the moves it delivers) and the solver rounds;
+    ``estimate_only_total`` is what the same messages would cost without the replicas.  On
+    lossy links (``message_loss > 0``) a Chebyshev or Jacobi message, the range exchange
+    included, carries the sender's last two moves and its step count (the synchroniser of
+    :meth:`DistributedFilter._solve_synchronised`); without losses one move.
 
-    With ``C = 1 + replicas`` columns a range exchange sends ``6 C`` numbers each way, a
-    Chebyshev or Jacobi round ``6 C`` (lossy: ``12 C + 1``) and a GBP round ``21 + 6 C`` (the
-    symmetric 6 x 6 precision message and the information columns), 8 bytes each.
+    With ``C = 1 + replicas`` columns a range exchange sends ``6 C`` numbers each way for the
+    estimate, plus the moves it delivers: ``6 C`` for the exchange step (Chebyshev, Jacobi,
+    lossless), ``12 C + 1`` on lossy links (the last two moves and the step count: the moves
+    of lost solver messages, and the exchange step's), ``6 C`` for GBP (its move after the
+    rounds); a Chebyshev or Jacobi round ``6 C`` (lossy: ``12 C + 1``) and a GBP round
+    ``21 + 6 C`` (the symmetric 6 x 6 precision message and the information columns); 8 bytes
+    each.
 
     Parameters
     ----------
@@ -233,6 +247,9 @@ def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
     message_loss : float, default 0.0
         Probability that a solver message is lost, in [0, 1); only whether it is positive
         matters.
+    exchange_step : bool, default True
+        Whether the range exchange carries a solver step (Chebyshev and Jacobi; GBP ignores
+        it), as :class:`DistributedFilter` does by default.
 
     Returns
     -------
@@ -255,7 +272,14 @@ def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
 
     def per(C: int) -> dict[str, int]:
         msg = (21 + 6 * C) if solver == "gbp" else (6 * C * moves + (moves - 1))
-        out = {"range_exchange": 2 * 6 * C * _BYTES, "solver": 2 * rounds * msg * _BYTES}
+        if solver == "gbp":
+            carried = 6 * C
+        elif moves == 2:
+            carried = msg
+        else:
+            carried = 6 * C if exchange_step else 0
+        out = {"range_exchange": 2 * (6 * C + carried) * _BYTES,
+               "solver": 2 * rounds * msg * _BYTES}
         out["total"] = out["range_exchange"] + out["solver"]
         return out
 
@@ -285,7 +309,7 @@ class DistributedFilter:
     cheb_low : float
         Lower end ``a`` of the Chebyshev spectrum, in (0, 1).
     cycle : int
-        Epochs per Chebyshev polynomial (1 ... 100000).
+        Epochs per Chebyshev polynomial (1 ... 100000): ``cycle`` times the steps of an epoch.
     omega : float
         Jacobi relaxation, in (0, 2).
     loading : float
@@ -297,6 +321,9 @@ class DistributedFilter:
         Second-order range terms.
     rtol : float
         Tolerance of the prediction integrator.
+    exchange_step : bool
+        Chebyshev and Jacobi: take one solver step before the range exchange and deliver its
+        move with it (module docstring); GBP: ignored.
     """
 
     def __init__(self, model: RangeModel, *, q_m2_s3: float = 0.0,
@@ -305,7 +332,8 @@ class DistributedFilter:
                  cheb_low: float = 3e-4, cycle: int = 10, omega: float = 0.7,
                  loading: float = 0.3,
                  relinearise_s: float | None = DEFAULT_RELINEARISE_S,
-                 second_order: bool = True, rtol: float = 1e-11) -> None:
+                 second_order: bool = True, rtol: float = 1e-11,
+                 exchange_step: bool = True) -> None:
         if solver not in SOLVERS:
             raise ParameterError(f"solver = {solver!r} is not one of {', '.join(SOLVERS)}")
         self.model = model
@@ -326,6 +354,7 @@ class DistributedFilter:
                                           low_inclusive=False, unit="s"))
         self.second_order = bool(second_order)
         self.rtol = rtol
+        self.exchange_step = bool(exchange_step) and solver != "gbp"
         self.edges = DirectedEdges.of(model.links, model.n_sats)
 
     def _check_diverged(self, x: FloatArray, radius0: FloatArray, k: int) -> None:
@@ -346,7 +375,13 @@ class DistributedFilter:
 
     def bytes_per_link_epoch(self) -> dict[str, int]:
         """Bytes per active link and epoch, both directions (float64)."""
-        return bytes_per_link_epoch(self.rounds, self.solver, self.M, self.p_loss)
+        return bytes_per_link_epoch(self.rounds, self.solver, self.M, self.p_loss,
+                                    self.exchange_step)
+
+    @property
+    def steps_per_epoch(self) -> int:
+        """Solver steps per epoch without losses: the rounds and the exchange step."""
+        return self.rounds + int(self.exchange_step)
 
     # --- the filter -------------------------------------------------------------------------
 
@@ -511,6 +546,7 @@ class DistributedFilter:
         st.pending_hi[:] = 0.0
         st.step[:] = 0.0
         st.steps[:] = 0  # every residual is exact: all restart in step
+        st.epoch_start_steps = None
         st.known[:] = 0
         st.got[:] = 0
         st.n_relinearised += 1
@@ -549,7 +585,8 @@ class DistributedFilter:
         neighbours' moves of their steps ``1 ... s_i``; a neighbour that is one step ahead
         has its newest move held back until ``i`` has caught up.  The step counts run on
         across epochs (the range exchange is a message too, and the polynomial restarts at
-        a satellite's own step count ``cycle x rounds``), so without losses every satellite
+        a satellite's own step count ``cycle x`` :attr:`steps_per_epoch`), so without losses
+        every satellite
         steps every round (the plain iteration), and with losses the iteration is the
         lossless one in its own step time, each epoch's new ranges entering every satellite
         after as many steps as it managed: a lost message delays, it does not put a
@@ -560,49 +597,66 @@ class DistributedFilter:
         Moves over links inactive in this epoch accumulate and are delivered with the link's
         next range exchange.
         """
-        g, n = self.edges, st.x.shape[0]
-        cheb = self.solver == "chebyshev"
-        a, b = self.cheb_low, 2.0
-        theta, dl = 0.5 * (b + a), 0.5 * (b - a)
-        sigma = theta / dl
+        g = self.edges
         Dinv = np.linalg.inv(st.Y.diag)
-        act = np.flatnonzero(dmask)
-        start = st.steps.copy()
+        start = st.steps.copy() if st.epoch_start_steps is None else st.epoch_start_steps
+        st.epoch_start_steps = None
         for _ in range(self.rounds):
-            behind = act[st.known[act] < st.steps[g.dst[act]]]
-            ready = np.bincount(g.dst[behind], minlength=n) == 0
-            idx = np.flatnonzero(ready)
-            if idx.size:
-                z = Dinv[idx] @ st.r[idx]
-                if cheb:  # Saad (2003), Alg. 12.1, per satellite in its own step count
-                    t0 = st.steps[idx] % (self.cycle * self.rounds) == 0
-                    rho = np.where(t0, 1.0, st.cheb_rho[idx])
-                    rho_new = np.where(t0, 1.0 / sigma, 1.0 / (2.0 * sigma - rho))
-                    step = np.where(t0[:, None, None], z / theta,
-                                    (rho_new * rho)[:, None, None] * st.step[idx]
-                                    + (2.0 * rho_new / dl)[:, None, None] * z)
-                    st.step[idx] = step
-                    st.cheb_rho[idx] = rho_new
-                else:
-                    step = self.omega * z
-                delta = np.zeros_like(st.r)
-                delta[idx] = step
-                self._move(st, delta)
-                st.steps[idx] += 1
-                # the new moves on the senders' out-edges: synchronised edges hold the moves
-                # of sender steps known + 1 (pending) and known + 2 (pending_hi)
-                moved = ready[g.src]
-                on = moved & dmask
-                first = on & (st.steps[g.src] == st.known + 1)
-                st.pending[first] = delta[g.src[first]]
-                second = on & ~first
-                st.pending_hi[second] = delta[g.src[second]]
-                off_e = moved & ~dmask
-                st.pending[off_e] += delta[g.src[off_e]]
+            self._sync_step(st, dmask, Dinv)
             sent = self._deliver(st, dmask)
             st.got[sent] = st.steps[g.src[sent]]
             self._take_in(st, dmask)
         st.rounds_stepped.append(st.steps - start)
+
+    def _sync_step(self, st: _State, dmask: np.ndarray, Dinv: FloatArray) -> None:
+        """One step of the synchronised iteration (:meth:`_solve_synchronised`) by every
+        satellite that is ready over the synchronised edges ``dmask``; the moves wait on the
+        out-edges (``pending`` / ``pending_hi``; on edges outside ``dmask`` they accumulate)
+        until a message delivers them.  ``Dinv``: the inverses of the diagonal blocks."""
+        g, n = self.edges, st.x.shape[0]
+        a, b = self.cheb_low, 2.0
+        theta, dl = 0.5 * (b + a), 0.5 * (b - a)
+        sigma = theta / dl
+        act = np.flatnonzero(dmask)
+        behind = act[st.known[act] < st.steps[g.dst[act]]]
+        ready = np.bincount(g.dst[behind], minlength=n) == 0
+        idx = np.flatnonzero(ready)
+        if not idx.size:
+            return
+        z = Dinv[idx] @ st.r[idx]
+        if self.solver == "chebyshev":  # Saad (2003), Alg. 12.1, in each satellite's count
+            t0 = st.steps[idx] % (self.cycle * self.steps_per_epoch) == 0
+            rho = np.where(t0, 1.0, st.cheb_rho[idx])
+            rho_new = np.where(t0, 1.0 / sigma, 1.0 / (2.0 * sigma - rho))
+            step = np.where(t0[:, None, None], z / theta,
+                            (rho_new * rho)[:, None, None] * st.step[idx]
+                            + (2.0 * rho_new / dl)[:, None, None] * z)
+            st.step[idx] = step
+            st.cheb_rho[idx] = rho_new
+        else:
+            step = self.omega * z
+        delta = np.zeros_like(st.r)
+        delta[idx] = step
+        self._move(st, delta)
+        st.steps[idx] += 1
+        # the new moves on the senders' out-edges: synchronised edges hold the moves of
+        # sender steps known + 1 (pending) and known + 2 (pending_hi)
+        moved = ready[g.src]
+        on = moved & dmask
+        first = on & (st.steps[g.src] == st.known + 1)
+        st.pending[first] = delta[g.src[first]]
+        second = on & ~first
+        st.pending_hi[second] = delta[g.src[second]]
+        off_e = moved & ~dmask
+        st.pending[off_e] += delta[g.src[off_e]]
+
+    def _exchange_step(self, st: _State, dmask: np.ndarray) -> None:
+        """The step that the range exchange of an epoch with active edges ``dmask`` carries:
+        every satellite ready over the edges active in both this and the last epoch steps
+        on its predicted residual; :meth:`_exchange` delivers the moves (on the other edges
+        they wait, as any move on an inactive edge)."""
+        st.epoch_start_steps = st.steps.copy()
+        self._sync_step(st, dmask & st.was_active, np.linalg.inv(st.Y.diag))
 
     def _take_in(self, st: _State, dmask: np.ndarray) -> None:
         """Receivers take the neighbours' moves they have received into their residuals,
@@ -684,6 +738,8 @@ class DistributedFilter:
             if k:
                 self._predict(st, float(t[k] - t[k - 1]))
             dmask = g.active(s.link_active[k])
+            if k and self.exchange_step:
+                self._exchange_step(st, dmask)
             self._exchange(st, dmask)
             if k in relin:
                 self._relinearise(st, k, meas)
@@ -726,6 +782,7 @@ class _State:
         self.pending_hi = np.zeros((2 * g.n_links, 6, 1 + M))
         self.was_active = np.zeros(2 * g.n_links, dtype=bool)
         self.rounds_stepped: list[np.ndarray] = []  # steps per satellite and epoch
+        self.epoch_start_steps: np.ndarray | None = None  # step counts before the exchange
         self.n_relinearised = 0
         self.bp = GaussianBP(g, 6, 1 + M) if f.solver == "gbp" else None
         self.M = M

@@ -468,12 +468,17 @@ def _distributed_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
         relinearisation_epochs,
     )
 
-    return {"rounds_per_epoch": cfg.rounds, "solver": cfg.mp_solver, "replicas": cfg.replicas,
+    # the range exchange carries a solver step for chebyshev and jacobi (the filter's default)
+    exchange_step = cfg.mp_solver != "gbp"
+    return {"rounds_per_epoch": cfg.rounds,
+            "steps_per_epoch": cfg.rounds + int(exchange_step),
+            "solver": cfg.mp_solver, "replicas": cfg.replicas,
             "message_loss": cfg.message_loss,
             "relinearisation_epochs": relinearisation_epochs(
                 cfg.scenario.t_s, DEFAULT_RELINEARISE_S, cfg.q_m2_s3),
             "bytes_per_link_epoch": bytes_per_link_epoch(cfg.rounds, cfg.mp_solver,
-                                                         cfg.replicas, cfg.message_loss)}
+                                                         cfg.replicas, cfg.message_loss,
+                                                         exchange_step)}
 
 
 register(EstimatorEntry(

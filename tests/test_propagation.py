@@ -94,6 +94,22 @@ def test_stacked_integration_matches_independent_single_satellite_runs(starlink)
     assert worst < 1.0, f"stacked vs single-satellite integration differ by {worst:.3g} m"
 
 
+def test_the_trajectory_does_not_depend_on_the_blas_thread_count(starlink):
+    # the digests of the propagated states key the caches and checkpoints (dense joint bound,
+    # link trade), so a rerun with other thread settings must give the same bits (before the
+    # integration ran with one BLAS thread, 1 and 2 threads differed by 5e-8 m)
+    from threadpoolctl import threadpool_limits
+
+    r0, v0 = initial_states(starlink, "osculating")
+    t = np.arange(60) * 10.0
+    runs = []
+    for threads in (1, 2):
+        with threadpool_limits(limits=threads, user_api="blas"):
+            runs.append(propagate_numerical(r0, v0, t, with_stm=True))
+    np.testing.assert_array_equal(runs[0].r_m, runs[1].r_m)
+    np.testing.assert_array_equal(runs[0].stm, runs[1].stm)
+
+
 def test_gravity_gradient_matches_central_differences(rng):
     r = rng.normal(size=(5, 3))
     r = r / np.linalg.norm(r, axis=1, keepdims=True) * rng.uniform(6.7e6, 4.2e7, (5, 1))

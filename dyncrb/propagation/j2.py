@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from threadpoolctl import threadpool_limits
 
 from dyncrb._typing import FloatArray
 from dyncrb._validation import ParameterError, check_finite_array, check_range
@@ -168,7 +169,8 @@ def propagate_numerical(
     Returns
     -------
     Trajectory
-        Positions and velocities at ``t_s``.
+        Positions and velocities at ``t_s``; the same bits whatever the caller's BLAS
+        thread count (the integration runs with one BLAS thread).
     """
     r0 = check_finite_array("r0_m", r0_m, shape_tail=(3,)).reshape(-1, 3)
     v0 = check_finite_array("v0_m_s", v0_m_s, shape_tail=(3,)).reshape(-1, 3)
@@ -217,9 +219,16 @@ def propagate_numerical(
     if t.size == 1:
         Y = y0[None]
     else:
-        sol = solve_ivp(
-            rhs, (t[0], t[-1]), y0.ravel(), method="DOP853", t_eval=t, rtol=rtol, atol=atol_m
-        )
+        # one BLAS thread: the stage sums of DOP853 are matrix-vector products over the whole
+        # state, and with several threads their last bits depend on the thread count, which
+        # would change the digests that key the caches and checkpoints (measured: 5e-8 m
+        # between 1 and 2 threads); one thread is also faster here (0.85-2.4 s against 6 s
+        # for 1584 satellites with STMs over one orbit, the machine loaded)
+        with threadpool_limits(limits=1, user_api="blas"):
+            sol = solve_ivp(
+                rhs, (t[0], t[-1]), y0.ravel(), method="DOP853", t_eval=t, rtol=rtol,
+                atol=atol_m
+            )
         if not sol.success:  # pragma: no cover - DOP853 fails only on absurd input
             raise RuntimeError(f"numerical propagation failed: {sol.message}")
         Y = sol.y.T.reshape(t.size, n, width)

@@ -140,7 +140,8 @@ def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
                    "ekf-local consistent: epochs between restarts (0: 10)")
     p.add_argument("--rounds", type=int, default=10,
                    help="distributed: solver rounds (messages per link and direction) per "
-                   "epoch (default 10)")
+                   "epoch (default 10); chebyshev and jacobi take one step more, carried by "
+                   "the epoch's range exchange")
     p.add_argument("--mp-solver", choices=MP_SOLVERS, default="chebyshev",
                    help="distributed: message-passing solver (default chebyshev)")
     p.add_argument("--replicas", type=int, default=128,

@@ -158,7 +158,8 @@ def render_static_vs_dynamic_figures(res: Any, out_dir: str | Path, *, dpi: int 
     -------
     list of Path
         In order: ``bound_vs_time_anchored.png`` and ``bound_vs_time_anchorless.png``
-        (:func:`plot_bounds_vs_time`), ``joint_over_per_satellite.png``
+        (:func:`plot_bounds_vs_time`, with the dense joint bounds with process noise added,
+        dashed), ``joint_over_per_satellite.png``
         (:func:`plot_ratio_vs_time`, with the dense sub-constellation ratios added) and, when
         ``res.gauge`` is not empty, ``eigen_spectrum.png`` (:func:`plot_eigen_spectrum`).
     """
@@ -175,7 +176,17 @@ def render_static_vs_dynamic_figures(res: Any, out_dir: str | Path, *, dpi: int 
             series[f"per-satellite PCRB, q = {q:g} m²/s³"] = d[case]
         series["joint PCRB, q = 0" + (" (relative)" if case == "anchorless" else "")] = \
             res.joint_q0[case]
-        plot_bounds_vs_time(ax, res.t_s, series, title=f"Static vs dynamic bounds ({case})")
+        lines = plot_bounds_vs_time(ax, res.t_s, series,
+                                    title=f"Static vs dynamic bounds ({case})")
+        n_sub, n = res.info.get("n_sub_sats"), res.info.get("n_sats")
+        where = "" if n_sub == n else f", first {n_sub} satellites"
+        for q, d in res.sub_joint.items():
+            if case in d:  # the dense joint bound with process noise, on its own epochs
+                ax.plot(res.sub_t_s / 60.0, _finite_mean(d[case]), linestyle="--",
+                        label=f"joint PCRB, q = {q:g} m²/s³ (dense{where})"
+                        + (" (relative)" if case == "anchorless" else ""))
+        if res.sub_joint:
+            lines["legend"] = ax.legend(fontsize="small")
         p = out / f"bound_vs_time_{case}.png"
         fig.savefig(p, dpi=dpi, bbox_inches="tight")
         paths.append(p)

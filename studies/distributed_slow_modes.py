@@ -2,7 +2,7 @@
 satellites hold, and which of its modes carry what the solver has not yet solved.
 
 The filter (``dyncrb/estimation/distributed.py``) holds the joint information ``Y`` and the
-residual ``r = y - Y x``; what 10 solver rounds per epoch leave unsolved is the increment
+residual ``r = y - Y x``; what 10 solver steps per epoch leave unsolved is the increment
 ``u = Y^-1 r`` (the exact solution of the held information minus the estimate).  For one trial
 of Walker 12 x 10 (seed 0, trial 0, prior 1 km / 1 m/s, q = 0) this script keeps ``Y`` and
 ``r`` at a few epochs and reports, per epoch:
@@ -17,7 +17,11 @@ of Walker 12 x 10 (seed 0, trial 0, prior 1 km / 1 m/s, q = 0) this script keeps
   (translations of positions and of velocities, rotations, a time shift and a scaling: 11
   vectors) and of rigid motions of each orbital plane (11 per plane).
 
+The filter runs without the exchange step (10 steps per epoch: the diagnosis that led to
+it); ``--exchange-step`` runs the default filter (11).
+
 Usage: python studies/distributed_slow_modes.py [--out results/distributed_slow_modes]
+    [--exchange-step]
 Writes OUT/slow_modes.json and prints the table (about a minute).
 """
 
@@ -31,6 +35,7 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg as sl
 
+from dyncrb.bounds.joint import rigid_modes as joint_rigid_modes
 from dyncrb.constants import GM_EARTH_M3_S2
 from dyncrb.estimation.distributed import DistributedFilter
 from dyncrb.montecarlo import MonteCarloConfig, build_problem
@@ -42,21 +47,24 @@ THRESHOLDS = (1e-4, 1e-3, 1e-2)
 
 
 def rigid_modes(x: np.ndarray, groups: list[np.ndarray]) -> np.ndarray:
-    """Columns (6 n, 11 len(groups)): per group of satellites, translations of the positions
-    and of the velocities, rotations ``(w x r, w x v)``, the time shift ``(v, a)`` (two-body
-    acceleration) and the scaling ``(r, -v / 2)``, zero outside the group."""
-    r, v = x[:, :3], x[:, 3:]
-    acc = -GM_EARTH_M3_S2 * r / np.linalg.norm(r, axis=1)[:, None] ** 3
-    zero = np.zeros_like(r)
+    """Columns (6 n, 11 len(groups)): per group of satellites, its translations and rotations
+    (:func:`dyncrb.bounds.joint.rigid_modes`), translations of its velocities, the time shift
+    ``(v, a)`` (two-body acceleration) and the scaling ``(r, -v / 2)``, zero outside the
+    group."""
+    n = x.shape[0]
     cols = []
     for g in groups:
-        m = g[:, None]
-        for a in np.eye(3):
-            tile = np.broadcast_to(a, r.shape)
-            cols += [np.concatenate([tile, zero], 1) * m, np.concatenate([zero, tile], 1) * m,
-                     np.concatenate([np.cross(a, r), np.cross(a, v)], 1) * m]
-        cols += [np.concatenate([v, acc], 1) * m, np.concatenate([r, -0.5 * v], 1) * m]
-    return np.array([c.reshape(-1) for c in cols]).T
+        r, v = x[g, :3], x[g, 3:]
+        acc = -GM_EARTH_M3_S2 * r / np.linalg.norm(r, axis=1)[:, None] ** 3
+        zero = np.zeros_like(r)
+        vecs = [m.reshape(-1, 6) for m in joint_rigid_modes(r, v).values()]
+        vecs += [np.concatenate([zero, np.broadcast_to(a, r.shape)], 1) for a in np.eye(3)]
+        vecs += [np.concatenate([v, acc], 1), np.concatenate([r, -0.5 * v], 1)]
+        for m in vecs:
+            col = np.zeros((n, 6))
+            col[g] = m
+            cols.append(col.reshape(-1))
+    return np.array(cols).T
 
 
 def captured(Z: np.ndarray, u: np.ndarray) -> float:
@@ -68,6 +76,8 @@ def captured(Z: np.ndarray, u: np.ndarray) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("results/distributed_slow_modes"))
+    ap.add_argument("--exchange-step", action="store_true",
+                    help="the default filter, whose range exchange carries an 11th step")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     cfg = MonteCarloConfig(scenario=load_scenario("walker_12x10"), estimator="distributed",
@@ -76,7 +86,7 @@ def main() -> None:
     truth, meas, x0 = trial_truth_and_measurements(pb, 0)
     n = pb.model.n_sats
     planes, _slots = cfg.scenario.constellation.shells[0].plane_slot()
-    f = DistributedFilter(pb.model)
+    f = DistributedFilter(pb.model, exchange_step=args.exchange_step)
     kept: dict[int, tuple] = {}
     solve = f._solve
     count = [0]
@@ -116,7 +126,8 @@ def main() -> None:
             "captured_plane_rigid": captured(
                 rigid_modes(x, [planes == p for p in np.unique(planes)]), u),
         })
-    out = {"scenario": "walker_12x10", "trial": 0, "seed": 0, "epochs": rows,
+    out = {"scenario": "walker_12x10", "trial": 0, "seed": 0,
+           "steps_per_epoch": f.steps_per_epoch, "epochs": rows,
            "wall_s": time.perf_counter() - t0}
     (args.out / "slow_modes.json").write_text(json.dumps(out, indent=1), encoding="utf-8")
     print("| t [s] | estimate | exact | unsolved | lambda_min | lambda_max | "

@@ -65,10 +65,13 @@ def test_the_exchange_step_is_delivered_by_the_exchange_and_shortens_the_lag(sce
     # filter is still the centralised one (the step's moves are all delivered, none twice),
     # and with 10 rounds from a kilometre prior the 11th step brings it closer to it
     kw = {"second_order": False, "relinearise_s": None, "replicas": 8}
+    ekfs = {}
 
     def off(prior_m, **extra):
         pb, truth, meas, x0 = _problem(scenario_path, prior_m=prior_m)
-        ekf = JointEKF(pb.model).run(x0, pb.P0, meas, truth=truth)
+        if prior_m not in ekfs:
+            ekfs[prior_m] = JointEKF(pb.model).run(x0, pb.P0, meas, truth=truth)
+        ekf = ekfs[prior_m]
         f = DistributedFilter(pb.model, **kw, **extra)
         rec = f.run(x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(0))
         d = np.sqrt(((rec.x[..., :3] - ekf.x[..., :3]) ** 2).sum(-1).mean(-1))

@@ -107,8 +107,8 @@ Rounds and bytes
 ----------------
 Per epoch: one range exchange per active link (each end's estimate and replicas, ``6 (1 + M)``
 numbers, and the move of the exchange step), then ``rounds`` solver rounds of ``6 (1 + M)``
-numbers (GBP: plus a 21-number precision).  :meth:`DistributedFilter.bytes_per_link_epoch` counts them (float64, both
-directions).
+numbers (GBP: plus a 21-number precision).  :meth:`DistributedFilter.bytes_per_link_epoch`
+counts them (float64, both directions).
 
 Units: metres, seconds; states ``[r, v]`` in the propagation frame.
 
@@ -138,6 +138,8 @@ from dyncrb.montecarlo.estimators import (
 )
 
 SOLVERS = ("chebyshev", "jacobi", "gbp")
+# the synchronised solvers, whose range exchange carries a step (GBP moves after its rounds)
+EXCHANGE_STEP_SOLVERS = ("chebyshev", "jacobi")
 DEFAULT_ROUNDS = 10
 DEFAULT_REPLICAS = 128
 DEFAULT_RELINEARISE_S = 250.0
@@ -216,6 +218,28 @@ def relinearisation_epochs(t_s: FloatArray, first_s: float | None, q_m2_s3: floa
             out.append(k)
         ts *= 2.0
     return out
+
+
+def steps_per_epoch(rounds: int, solver: str, exchange_step: bool = True) -> int:
+    """Solver steps per epoch without losses: the ``rounds`` and, for the solvers of
+    :data:`EXCHANGE_STEP_SOLVERS` with ``exchange_step``, the step the range exchange
+    carries.
+
+    Parameters
+    ----------
+    rounds : int
+        Solver rounds per epoch.
+    solver : {"chebyshev", "jacobi", "gbp"}
+        The message-passing solver.
+    exchange_step : bool, default True
+        Whether the range exchange carries a step (the filter's default).
+
+    Returns
+    -------
+    int
+        Steps per epoch.
+    """
+    return rounds + int(exchange_step and solver in EXCHANGE_STEP_SOLVERS)
 
 
 def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
@@ -354,7 +378,7 @@ class DistributedFilter:
                                           low_inclusive=False, unit="s"))
         self.second_order = bool(second_order)
         self.rtol = rtol
-        self.exchange_step = bool(exchange_step) and solver != "gbp"
+        self.exchange_step = bool(exchange_step) and solver in EXCHANGE_STEP_SOLVERS
         self.edges = DirectedEdges.of(model.links, model.n_sats)
 
     def _check_diverged(self, x: FloatArray, radius0: FloatArray, k: int) -> None:
@@ -380,8 +404,8 @@ class DistributedFilter:
 
     @property
     def steps_per_epoch(self) -> int:
-        """Solver steps per epoch without losses: the rounds and the exchange step."""
-        return self.rounds + int(self.exchange_step)
+        """Solver steps per epoch without losses (:func:`steps_per_epoch`)."""
+        return steps_per_epoch(self.rounds, self.solver, self.exchange_step)
 
     # --- the filter -------------------------------------------------------------------------
 
@@ -586,8 +610,8 @@ class DistributedFilter:
         has its newest move held back until ``i`` has caught up.  The step counts run on
         across epochs (the range exchange is a message too, and the polynomial restarts at
         a satellite's own step count ``cycle x`` :attr:`steps_per_epoch`), so without losses
-        every satellite
-        steps every round (the plain iteration), and with losses the iteration is the
+        every satellite steps every round (the plain iteration), and with losses the iteration
+        is the
         lossless one in its own step time, each epoch's new ranges entering every satellite
         after as many steps as it managed: a lost message delays, it does not put a
         residual that lacks a neighbour's move into the momentum recurrence (which is what
@@ -801,8 +825,10 @@ __all__ = [
     "DEFAULT_RELINEARISE_S",
     "DEFAULT_REPLICAS",
     "DEFAULT_ROUNDS",
+    "EXCHANGE_STEP_SOLVERS",
     "SOLVERS",
     "DistributedFilter",
     "bytes_per_link_epoch",
     "relinearisation_epochs",
+    "steps_per_epoch",
 ]

@@ -466,19 +466,18 @@ def _distributed_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
         DEFAULT_RELINEARISE_S,
         bytes_per_link_epoch,
         relinearisation_epochs,
+        steps_per_epoch,
     )
 
-    # the range exchange carries a solver step for chebyshev and jacobi (the filter's default)
-    exchange_step = cfg.mp_solver != "gbp"
+    # the filter's defaults: the range exchange carries a step (chebyshev and jacobi)
     return {"rounds_per_epoch": cfg.rounds,
-            "steps_per_epoch": cfg.rounds + int(exchange_step),
+            "steps_per_epoch": steps_per_epoch(cfg.rounds, cfg.mp_solver),
             "solver": cfg.mp_solver, "replicas": cfg.replicas,
             "message_loss": cfg.message_loss,
             "relinearisation_epochs": relinearisation_epochs(
                 cfg.scenario.t_s, DEFAULT_RELINEARISE_S, cfg.q_m2_s3),
             "bytes_per_link_epoch": bytes_per_link_epoch(cfg.rounds, cfg.mp_solver,
-                                                         cfg.replicas, cfg.message_loss,
-                                                         exchange_step)}
+                                                         cfg.replicas, cfg.message_loss)}
 
 
 register(EstimatorEntry(

@@ -176,8 +176,7 @@ def render_static_vs_dynamic_figures(res: Any, out_dir: str | Path, *, dpi: int 
             series[f"per-satellite PCRB, q = {q:g} m²/s³"] = d[case]
         series["joint PCRB, q = 0" + (" (relative)" if case == "anchorless" else "")] = \
             res.joint_q0[case]
-        lines = plot_bounds_vs_time(ax, res.t_s, series,
-                                    title=f"Static vs dynamic bounds ({case})")
+        plot_bounds_vs_time(ax, res.t_s, series, title=f"Static vs dynamic bounds ({case})")
         n_sub, n = res.info.get("n_sub_sats"), res.info.get("n_sats")
         where = "" if n_sub == n else f", first {n_sub} satellites"
         for q, d in res.sub_joint.items():
@@ -186,7 +185,7 @@ def render_static_vs_dynamic_figures(res: Any, out_dir: str | Path, *, dpi: int 
                         label=f"joint PCRB, q = {q:g} m²/s³ (dense{where})"
                         + (" (relative)" if case == "anchorless" else ""))
         if res.sub_joint:
-            lines["legend"] = ax.legend(fontsize="small")
+            ax.legend(fontsize="small")
         p = out / f"bound_vs_time_{case}.png"
         fig.savefig(p, dpi=dpi, bbox_inches="tight")
         paths.append(p)

@@ -158,3 +158,20 @@ def test_built_in_matching_bounds_are_unchanged():
         for nb in NEIGHBOURS:
             default = "joint_smoothed" if name == "fg-batch" else "joint"
             assert matching_bound(name, nb) == expected.get((name, nb), default)
+
+
+@pytest.mark.parametrize("name", list(REGISTRY))
+def test_every_estimator_reports_its_communication(name, scenario):
+    # the variants table (docs/estimators.md) reads estimator_costs of every summary
+    entry = REGISTRY[name]
+    assert entry.costs is not None
+    for nb in (NEIGHBOURS if "neighbours" in entry.options else ("consistent",)):
+        costs = entry.costs(MonteCarloConfig(scenario=scenario, estimator=name, neighbours=nb,
+                                             trials=1, t_converged_s=100.0))
+        b = costs["bytes_per_link_epoch"]
+        assert b is None or b["total"] >= 0
+        if name == "ekf-local":
+            # naive: the estimate (6 numbers) each way; reff: and its position covariance;
+            # consistent: estimate and covariance (6 + 21) each way every 10 epochs
+            expected = {"naive": 96, "reff": 192, "consistent": 2 * 27 * 8 / 10, "truth": 0}
+            assert b["total"] == pytest.approx(expected[nb])

@@ -480,17 +480,56 @@ def _distributed_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
                                                          cfg.replicas, cfg.message_loss)}
 
 
+_BYTES = 8  # float64 payload
+
+def _local_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
+    """What the per-satellite EKFs send over a link (float64 payload beyond the ranging
+    packet itself, both directions): ``naive`` the sender's estimate, ``reff`` that and its
+    position covariance (6 numbers), ``consistent`` its estimate and covariance at every
+    window start (averaged over the window's epochs), ``truth`` nothing (an oracle)."""
+    from dyncrb.estimation.neighbourhood import DEFAULT_WINDOW_EPOCHS
+
+    d = 8 if cfg.clocked else 6
+    nb = cfg.neighbours
+    if nb == "truth":
+        return {"neighbours": nb, "messages_per_link_epoch": 0,
+                "bytes_per_link_epoch": {"total": 0},
+                "note": "oracle: the neighbours' true positions, no messages"}
+    if nb == "consistent":
+        w = cfg.window_epochs or DEFAULT_WINDOW_EPOCHS
+        per = 2 * (d + d * (d + 1) // 2) * _BYTES
+        return {"neighbours": nb, "window_epochs": w, "messages_per_link_epoch": 1.0 / w,
+                "bytes_per_link_epoch": {"fusion": per / w, "total": per / w},
+                "note": f"estimate and covariance ({d} + {d * (d + 1) // 2} numbers) each "
+                        f"way at every window start, every {w} epochs; the ranges are "
+                        "taken against the satellite's own copies of its neighbours"}
+    n = d + (6 if nb == "reff" else 0)
+    return {"neighbours": nb, "messages_per_link_epoch": 1,
+            "bytes_per_link_epoch": {"range_exchange": 2 * n * _BYTES,
+                                     "total": 2 * n * _BYTES},
+            "note": "the range exchange carries the sender's estimate"
+                    + (" and its position covariance" if nb == "reff" else "")}
+
+
+def _central_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
+    """A centralised estimator: every range goes to one solver, no messages between
+    satellites (the downlink of the ranges is not counted)."""
+    return {"messages_per_link_epoch": None, "bytes_per_link_epoch": None,
+            "note": "centralised: every range is sent to one solver (not counted)"}
+
+
 register(EstimatorEntry(
     name="ekf-local", run=_run_ekf_local,
     help="one EKF per satellite (see --neighbours)",
     bound="joint", bound_by_neighbours={"truth": "per_satellite"},
     reported_bounds=("per_satellite", "joint"),
     options=("neighbours", "q_m2_s3", "window_epochs"),
-    clocks=True, clock_neighbours=("naive", "reff", "truth", "consistent")))
+    clocks=True, clock_neighbours=("naive", "reff", "truth", "consistent"),
+    costs=_local_costs))
 register(EstimatorEntry(
     name="ekf-joint", run=_run_ekf_joint, help="centralised EKF (also with clock states)",
     bound="joint", reported_bounds=("joint", "per_satellite"), options=("q_m2_s3",),
-    clocks=True))
+    clocks=True, costs=_central_costs))
 register(EstimatorEntry(
     name="distributed", run=_run_distributed,
     help="distributed information filter: message passing over the links, replica "
@@ -502,12 +541,12 @@ register(EstimatorEntry(
     name="fg-batch", run=_smoother("fg-batch"),
     help="gtsam batch factor-graph smoother over the span",
     bound="joint_smoothed", reported_bounds=("joint_smoothed", "joint"),
-    options=("q_m2_s3", "window_epochs")))
+    options=("q_m2_s3", "window_epochs"), costs=_central_costs))
 register(EstimatorEntry(
     name="fg-incremental", run=_smoother("fg-incremental"),
     help="gtsam incremental fixed-lag smoother (iSAM2; needs --q > 0)",
     bound="joint", reported_bounds=("joint", "per_satellite"),
-    options=("q_m2_s3", "window_epochs")))
+    options=("q_m2_s3", "window_epochs"), costs=_central_costs))
 
 
 __all__ = [

@@ -241,6 +241,11 @@ def _build_parser(command: str | None = None) -> argparse.ArgumentParser:
     sd.add_argument("--dense-cases", nargs="+", choices=("anchored", "anchorless"),
                     default=["anchored", "anchorless"],
                     help="cases of the dense joint runs (default: both)")
+    sd.add_argument("--dense-switch-rcond", type=float, default=None, metavar="R",
+                    help="reciprocal condition of the scaled information at which the dense "
+                    "runs switch to the covariance form, in (0, 1) (default 1e-6 anchored, "
+                    "1e-12 with the rotation gauge; lower: earlier, with about 1e-16 / R "
+                    "relative rounding)")
     sd.add_argument("--quick", action="store_true",
                     help="120 s steps, 4-plane sub-constellation at 240 s, gauge on the sub")
     sd.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -551,7 +556,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
                                 dense_q_values=None if args.dense_q is None
                                 else tuple(args.dense_q),
                                 dense_cases=tuple(args.dense_cases),
-                                checkpoint_dir=out / "checkpoints")
+                                checkpoint_dir=out / "checkpoints",
+                                dense_switch_rcond=args.dense_switch_rcond)
     summary = static_vs_dynamic_summary(res, sc)
     summary["runtime_s"] = time.perf_counter() - t0
     _write_summary(out, summary)

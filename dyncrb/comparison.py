@@ -91,6 +91,7 @@ def run_static_vs_dynamic(
     dense_q_values: tuple[float, ...] | None = None,
     dense_cases: tuple[str, ...] = ("anchored", "anchorless"),
     checkpoint_dir: Path | None = None,
+    dense_switch_rcond: float | None = None,
 ) -> StaticVsDynamic:
     """Run the static-vs-dynamic comparison (see the module docstring).
 
@@ -119,6 +120,12 @@ def run_static_vs_dynamic(
     checkpoint_dir : Path, optional
         Where each dense run keeps its checkpoint (``dense_q<q>_<case>.npz``, every 20
         epochs): an interrupted study rerun with the same folder resumes them.
+    dense_switch_rcond : float, optional
+        The reciprocal condition at which the dense runs switch from the information to the
+        covariance form (``switch_rcond`` of :func:`~dyncrb.bounds.joint.joint_pcrb_dense`;
+        default its own, 1e-6 anchored).  A lower one switches earlier (the information
+        epochs are 10 times slower at full scale) and starts the covariance form with about
+        the rounding over it (1e-9: about 1e-7 relative).
     """
     check_range("orbits", orbits, low=0.0, low_inclusive=False, high=20.0)
     for q in q_values:
@@ -128,6 +135,9 @@ def run_static_vs_dynamic(
         if q not in q_values:
             raise ParameterError(f"dense q = {q:g} is not one of the study's q values "
                                  f"({', '.join(f'{v:g}' for v in q_values)})")
+    if dense_switch_rcond is not None:
+        check_range("dense_switch_rcond", dense_switch_rcond, low=0.0, high=1.0,
+                    low_inclusive=False, high_inclusive=False)
     for c in dense_cases:
         if c not in ("anchored", "anchorless"):
             raise ParameterError(f"dense case {c!r} is not one of anchored, anchorless")
@@ -220,7 +230,7 @@ def run_static_vs_dynamic(
                 jb = joint_pcrb_dense(sub[case], r_sub, v_sub, Phi_sub, G_sat=G,
                                       gauge="rotation_z" if case == "anchorless" else "none",
                                       progress=_epoch_reporter(progress, q, case, t0),
-                                      checkpoint=ck)
+                                      checkpoint=ck, switch_rcond=dense_switch_rcond)
                 sub_joint[q][case] = jb.position_rcrb_m()
                 finite = np.flatnonzero(~jb.singular)
                 sec = np.asarray(jb.info["s_per_epoch"])
@@ -250,6 +260,7 @@ def run_static_vs_dynamic(
             "dense_s_per_epoch": float(np.median(dense_s)) if dense_s else None,
             "dense_singular_epochs": dense_singular,
             "dense_covariance_from_epoch": dense_switch,
+            "dense_switch_rcond": dense_switch_rcond,
             "dense_peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2,
             "stage_timings_s": st.timings_s}
     return StaticVsDynamic(t_s=t, instantaneous=inst, per_satellite=per_sat, joint_q0=joint0,

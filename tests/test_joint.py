@@ -342,6 +342,37 @@ def test_dense_checkpoint_resumes_an_interrupted_run(case, stations, tmp_path, i
         joint_pcrb_dense(*args, G_sat=2.0 * G, checkpoint=path)
 
 
+def test_dense_checkpoint_resumes_with_another_switch_threshold(case, stations, tmp_path):
+    # the threshold acts only through the switch epoch: a checkpoint still in information
+    # form resumes with a lower one (and switches at once), one that switched below a higher
+    # threshold is refused
+    _, _, tr, Phi, _ = case
+    G = white_acceleration_factor(60.0, 1e-6)
+    args = (stations, tr.r_m, tr.v_m_s, Phi)
+    whole = joint_pcrb_dense(*args, G_sat=G)
+    s = whole.info["covariance_from_epoch"]
+    rc = np.asarray(whole.info["rcond_per_epoch"][:s + 1], dtype=float)
+    path = tmp_path / "bound.npz"
+
+    def stop(k, n):
+        if k == s - 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        joint_pcrb_dense(*args, G_sat=G, checkpoint=path, checkpoint_every=1, progress=stop)
+    low = float(rc[s - 3])  # reached before the checkpoint's last epoch
+    resumed = joint_pcrb_dense(*args, G_sat=G, checkpoint=path, switch_rcond=low)
+    assert resumed.info["covariance_from_epoch"] == s - 1  # the first epoch after the resume
+    early = joint_pcrb_dense(*args, G_sat=G, switch_rcond=low)
+    assert early.info["covariance_from_epoch"] == s - 3
+    # the three paths agree to about the rounding over the threshold
+    for other in (resumed, early):
+        assert_allclose(other.cov, whole.cov, rtol=1e-16 / low * 1e3)
+    # the finished checkpoint switched at epoch s - 1, below a threshold above rc[s - 1]
+    with pytest.raises(ParameterError, match="switched to the covariance form at epoch"):
+        joint_pcrb_dense(*args, G_sat=G, checkpoint=path, switch_rcond=float(rc[s - 1]) * 2)
+
+
 def test_one_singular_rule_across_paths():
     # Walker 60/6/1 without stations at 10 s (flat prior): the information stays singular for
     # minutes and then nearly so (the x/y rotations are weak).  The banded, graph and dense

@@ -596,7 +596,8 @@ def joint_pcrb_dense(
         the first 25 minutes of Walker 12 x 10), so the information form itself is only
         accurate to the rounding over that, and the covariance form started there agrees
         with it as well as it agrees with itself for another ordering of the satellites
-        (measured, and tested).
+        (measured, and tested).  A checkpoint still in information form resumes with
+        another threshold (:func:`_check_switch_path`).
     checkpoint : path, optional
         A file (``.npz``) to which the run writes its state every ``checkpoint_every``
         epochs and at the end (atomically: a partial file renamed over it).  A run given an
@@ -650,9 +651,11 @@ def joint_pcrb_dense(
         check_range("checkpoint_interval_s", checkpoint_interval_s, low=0.0,
                     low_inclusive=False, unit="s")
         ck = _Checkpoint(Path(checkpoint), _inputs_key(
-            model, r_m, v_m_s, Phi, G_sat, D0, gauge, method, switch_rcond))
+            model, r_m, v_m_s, Phi, G_sat, D0, gauge, method))
         state = ck.load()
         if state is not None:
+            _check_switch_path(Path(checkpoint), state, switch_rcond if switch_rcond is not None
+                               else SWITCH_RCOND if gauge == "none" else None, method)
             start = int(state["k"]) + 1
             cov[:start] = state["cov"]
             singular[:start] = state["singular"]
@@ -737,13 +740,39 @@ def joint_pcrb_dense(
 
 
 def _inputs_key(model: RangeModel, r_m: FloatArray, v_m_s: FloatArray, Phi: FloatArray,
-                G_sat: FloatArray | None, D0: FloatArray, gauge: str, method: str,
-                switch_rcond: float) -> str:
-    """A digest of everything a dense joint bound depends on (the checkpoint's key)."""
+                G_sat: FloatArray | None, D0: FloatArray, gauge: str, method: str) -> str:
+    """A digest of everything a dense joint bound depends on (the checkpoint's key).
+
+    The switch threshold is not part of it: it acts only through the epoch at which the
+    covariance form takes over, which the checkpoint's reciprocal conditions tell
+    (:func:`_check_switch_path`).  (The ``None`` in its former place keeps the keys of
+    checkpoints written before.)"""
     return array_digest(
         (r_m, v_m_s, Phi, D0, model.links, model.link_active, model.gs_t, model.gs_sat,
          model.gs_idx, model.r_gs_m, np.zeros(0) if G_sat is None else G_sat),
-        (gauge, method, switch_rcond, model.sigma_m, model.sigma_gs_m))
+        (gauge, method, None, model.sigma_m, model.sigma_gs_m))
+
+
+def _check_switch_path(path: Path, state: dict[str, Any], need: float | None,
+                       method: str) -> None:
+    """Refuse a checkpoint that switched to the covariance form at a worse conditioned epoch
+    than the threshold ``need`` asks (its start would carry more rounding than asked for).
+
+    One still in information form resumes with any threshold: it switches at the first
+    epoch after the checkpoint that reaches it, so at least as well conditioned as the
+    threshold asks (possibly later than a run with that threshold from the start, which
+    agrees with it to about the rounding over the threshold).  ``need = None`` (the default
+    threshold of a gauge, chosen per epoch from the modes): not checked."""
+    switched = int(state["switched"])
+    if method != "covariance" or need is None or switched < 0:
+        return
+    rc = float(np.asarray(state["rconds"], dtype=float)[switched])
+    if rc >= need:
+        return
+    raise ParameterError(
+        f"checkpoint {path} switched to the covariance form at epoch {switched}, at a "
+        f"reciprocal condition of {rc:.3g}, below switch_rcond = {need:g}; remove it, or "
+        "resume with the threshold it ran with")
 
 
 class _Checkpoint:

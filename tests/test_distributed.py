@@ -302,3 +302,84 @@ def test_cli_refuses_bad_rounds_in_one_line(scenario_path, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert "rounds = 0" in err[0]
+
+
+def _assemble(U, F, links):
+    n = U.shape[0]
+    Y = np.zeros((n, 6, n, 6))
+    idx = np.arange(n)
+    Y[idx, :, idx, :] = U
+    for e, (i, j) in enumerate(links):
+        Y[i, :, i, :] += F[e, :6, :6]
+        Y[j, :, j, :] += F[e, 6:, 6:]
+        Y[i, :, j, :] += F[e, :6, 6:]
+        Y[j, :, i, :] += F[e, 6:, :6]
+    return Y.reshape(6 * n, 6 * n)
+
+
+def _psd(rng, d, rank):
+    A = rng.standard_normal((d, rank))
+    return A @ A.T
+
+
+def test_factor_forgetting_is_conservative_and_exact_for_one_factor_per_satellite():
+    from dyncrb.estimation.distributed import forget_factors
+
+    rng = np.random.default_rng(3)
+    Q = white_acceleration_q(10.0, 1e-2)
+    # a ring of four satellites, rank-deficient link factors (ranges), unary factors
+    links = np.array([[0, 1], [1, 2], [2, 3], [3, 0]])
+    U = np.stack([_psd(rng, 6, 6) for _ in range(4)])
+    F = np.stack([_psd(rng, 12, 4) for _ in range(4)])
+    Pi = np.linalg.inv(np.eye(6) + 0.1 * rng.standard_normal((4, 6, 6)))
+    U2, F2 = forget_factors(U, F, links, Pi, Q)
+    Y = _assemble(U, F, links)
+    Pib = np.zeros((24, 24))
+    for i in range(4):
+        Pib[6 * i:6 * i + 6, 6 * i:6 * i + 6] = Pi[i]
+    Yt = Pib.T @ Y @ Pib
+    exact = np.linalg.inv(np.linalg.inv(Yt) + np.kron(np.eye(4), Q))
+    approx = _assemble(U2, F2, links)
+    # every factor stays positive semi-definite, the sum never exceeds the exact prediction
+    assert np.linalg.eigvalsh(F2).min() > -1e-9 * np.abs(F2).max()
+    assert np.linalg.eigvalsh(U2).min() > -1e-9 * np.abs(U2).max()
+    gap = np.linalg.eigvalsh(exact - approx)
+    assert gap.min() > -1e-9 * np.abs(exact).max()
+    assert gap.max() > 1e-3 * np.abs(exact).max()  # and it is not exact here (could fail)
+    # one factor per satellite (a single link, no unary information): exact
+    one = np.array([[0, 1]])
+    F1 = _psd(rng, 12, 5)[None]
+    U1 = np.zeros((2, 6, 6))
+    I2 = np.broadcast_to(np.eye(6), (2, 6, 6))
+    _, F1b = forget_factors(U1, F1, one, I2, Q)
+    exact1 = F1[0] @ np.linalg.inv(np.eye(12) + np.kron(np.eye(2), Q) @ F1[0])
+    np.testing.assert_allclose(F1b[0], exact1, rtol=0, atol=1e-10 * np.abs(exact1).max())
+
+
+def test_factor_forgetting_beats_the_congruence_and_keeps_y_the_sum_of_its_factors(
+        scenario_path):
+    # q > 0 on the small shell: the filter's Y is the sum of its factors after every epoch,
+    # and with many rounds the factor rule is closer to the centralised EKF than the
+    # congruence (the gap it was built to close; docs/distributed.md)
+    q = 1e-4
+    pb, truth, meas, x0 = _problem(scenario_path, q=q)
+    kw = {"q_m2_s3": q, "replicas": 16, "rounds": 100, "second_order": False}
+    ekf = JointEKF(pb.model, q_m2_s3=q).run(x0, pb.P0, meas, truth=truth)
+    seen = []
+
+    class Checked(DistributedFilter):
+        def _forget_factors(self, st, Pi, Q):
+            super()._forget_factors(st, Pi, Q)
+            Y = st.Y.dense()
+            seen.append(np.abs(Y - _assemble(st.U, st.F, self.edges.links)).max()
+                        / np.abs(Y).max())
+
+    off = {}
+    for rule, cls in (("factors", Checked), ("congruence", DistributedFilter)):
+        rec = cls(pb.model, process_noise=rule, **kw).run(
+            x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(0))
+        off[rule] = np.sqrt(((rec.x[..., :3] - ekf.x[..., :3]) ** 2).sum(-1).mean())
+    assert len(seen) == pb.model.n_times - 1 and max(seen) < 1e-12
+    assert off["factors"] < 0.8 * off["congruence"]
+    with pytest.raises(ParameterError, match="process_noise = 'exact'"):
+        DistributedFilter(pb.model, q_m2_s3=q, process_noise="exact")

@@ -96,12 +96,30 @@ from the replicas.
 
 Process noise
 -------------
-With ``Q > 0`` the exact prediction ``(Phi Y^-1 Phi^T + Q)^-1`` is dense.  The filter uses the
-congruence ``Y <- S^T Y S``, ``S = blockdiag(S_i)`` with ``S_i^T P_i^-1 S_i = (P_i + Q)^-1`` from
-the satellite's own replica covariance ``P_i``: each marginal grows by exactly ``Q`` and the
-correlations between satellites are kept (the exact update keeps the cross-covariances
-instead).  It is local and keeps the sparsity; it changes the gain, not the honesty of the
-covariance (the replicas), and it costs accuracy (measured).  Relinearisation needs ``Q = 0``.
+With ``Q > 0`` the exact prediction ``(Phi Y^-1 Phi^T + Q)^-1`` is dense.  Truncating it to the
+blocks of the links (or two hops) is not even positive definite (measured: the filter diverges
+at once, ``studies/distributed_process_noise.py``), so the filter keeps ``Y`` as a sum of
+**factors** that stay local: one unary 6 x 6 factor per satellite (its prior and station
+ranges) and one 12 x 12 factor per link (its accumulated ranges).  Each is propagated by the
+STMs of its satellites and forgotten on its own, ``F <- (F^+ + Q_F)^+``, with every satellite's
+noise ``Q`` divided among the factors that touch it: ``Q_F = blockdiag(Q / w_i, Q / w_j)``,
+the shares ``w`` of one satellite summing to 1 in proportion to ``tr(Q F_ii)``
+(``process_noise="factors"``, the default).  Treating the factors' predicted errors as
+independent with these inflated noises is covariance intersection on the shared process
+noise: the predicted information never exceeds the exact one, every factor stays positive
+semi-definite (so ``Y <= 2 D`` still holds for the Chebyshev spectrum), the sparsity of the
+links is kept exactly, and it is exact when a satellite's factors are proportional.  Each end
+of a link holds its factor (both see the same ranges, linearised at the same point) and needs
+the other end's share total: one number per direction and epoch.  The unsolved residual of a
+satellite follows its diagonal block, ``r_i <- Y'_ii Y_ii^-1 r_i``.
+
+Measured with exact solves on Walker 12 x 10 at q = 1e-6 (the actual error covariance of each
+rule, ``studies/distributed_process_noise.py``): RMSE / joint PCRB over t >= 1000 s **1.35**
+with the factors, against **2.27** with the congruence ``Y <- S^T Y S`` of the first version
+(``process_noise="congruence"``: ``S = blockdiag(S_i)``, ``S_i^T P_i^-1 S_i = (P_i + Q)^-1``
+from the satellite's replica covariance; every marginal grows by ``Q`` but every correlation
+is kept, so the relative positions, which the ranges measure, never lose what the process
+noise takes from them).  Relinearisation needs ``Q = 0``.
 
 Rounds and bytes
 ----------------
@@ -138,6 +156,7 @@ from dyncrb.montecarlo.estimators import (
 )
 
 SOLVERS = ("chebyshev", "jacobi", "gbp")
+PROCESS_NOISE_RULES = ("factors", "congruence")
 # the synchronised solvers, whose range exchange carries a step (GBP moves after its rounds)
 EXCHANGE_STEP_SOLVERS = ("chebyshev", "jacobi")
 DEFAULT_ROUNDS = 10
@@ -159,6 +178,59 @@ def _add_blocks(target: FloatArray, idx: np.ndarray, blocks: FloatArray) -> None
 def _pad(u: FloatArray) -> FloatArray:
     """Range Jacobian rows ``[u^T, 0]`` (m, 6) of lines of sight ``u`` (m, 3)."""
     return np.concatenate([u, np.zeros_like(u)], axis=-1)
+
+
+def _forget(F: FloatArray, Qf: FloatArray) -> FloatArray:
+    """``(F^+ + Qf)^+`` of positive semi-definite factors ``F`` (..., d, d), singular ones
+    too: ``F (I + Qf F)^-1``, symmetrised."""
+    out = F @ np.linalg.inv(np.eye(F.shape[-1]) + Qf @ F)
+    return 0.5 * (out + _t(out))
+
+
+def forget_factors(U: FloatArray, F: FloatArray, links: np.ndarray, Pi: FloatArray,
+                   Q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The factor-wise prediction of the information (module docstring, Process noise).
+
+    Parameters
+    ----------
+    U : ndarray, shape (n, 6, 6)
+        Unary factors (prior and station ranges) at the last epoch [1/m^2, s/m^2, s^2/m^2].
+    F : ndarray, shape (E, 12, 12)
+        Link factors on ``(x_i, x_j)``, ``(i, j) = links[e]``.
+    links : ndarray of int, shape (E, 2)
+    Pi : ndarray, shape (n, 6, 6)
+        Inverses of the satellites' STMs over the step.
+    Q : ndarray, shape (6, 6)
+        Every satellite's process noise over the step [m^2, m^2/s, m^2/s^2].
+
+    Returns
+    -------
+    U, F : ndarray
+        The predicted factors: propagated, ``F <- T^-T F T^-1`` (``T`` the STMs of the
+        factor's satellites), and forgotten, ``F <- (F^+ + Q_F)^+`` with ``Q_F =
+        blockdiag(Q / w)`` over the factor's satellites and shares ``w`` of each satellite
+        in proportion to ``tr(Q F_ii)`` (summing to 1).  Their sum never exceeds the exact
+        ``(Phi Y^-1 Phi^T + Q)^-1`` of their sum ``Y`` (covariance intersection on the
+        shared noise), and equals it when a satellite's factors are proportional.
+    """
+    a, b = links[:, 0], links[:, 1]
+    U = _t(Pi) @ U @ Pi
+    T = np.zeros((a.size, 12, 12))
+    T[:, :6, :6], T[:, 6:, 6:] = Pi[a], Pi[b]
+    F = _t(T) @ F @ T
+    su = np.einsum("ab,nba->n", Q, U)
+    sa = np.einsum("ab,lba->l", Q, F[:, :6, :6])
+    sb = np.einsum("ab,lba->l", Q, F[:, 6:, 6:])
+    tot = su.copy()
+    np.add.at(tot, a, sa)
+    np.add.at(tot, b, sb)
+    tot = np.maximum(tot, np.finfo(float).tiny)
+    floor = 1e-12  # a factor with a smaller share has nothing left worth keeping
+    U = _forget(U, Q / np.maximum(su / tot, floor)[:, None, None])
+    Qf = np.zeros_like(F)
+    Qf[:, :6, :6] = Q / np.maximum(sa / tot[a], floor)[:, None, None]
+    Qf[:, 6:, 6:] = Q / np.maximum(sb / tot[b], floor)[:, None, None]
+    return U, _forget(F, Qf)
 
 
 def _add_link_information(diag: FloatArray, off: FloatArray, r: FloatArray,
@@ -243,8 +315,8 @@ def steps_per_epoch(rounds: int, solver: str, exchange_step: bool = True) -> int
 
 
 def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
-                         message_loss: float = 0.0, exchange_step: bool = True
-                         ) -> dict[str, int]:
+                         message_loss: float = 0.0, exchange_step: bool = True,
+                         shares: bool = False) -> dict[str, int]:
     """Bytes per active link and epoch, both directions, float64: the range exchange (each
     end's estimate and replicas, and the moves it delivers) and the solver rounds;
     ``estimate_only_total`` is what the same messages would cost without the replicas.  On
@@ -274,6 +346,9 @@ def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
     exchange_step : bool, default True
         Whether the range exchange carries a solver step (Chebyshev and Jacobi; GBP ignores
         it), as :class:`DistributedFilter` does by default.
+    shares : bool, default False
+        Whether the range exchange carries the sender's share total of the factor-wise
+        process noise (``process_noise="factors"`` with ``Q > 0``): one number each way.
 
     Returns
     -------
@@ -302,7 +377,7 @@ def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
             carried = msg
         else:
             carried = 6 * C if exchange_step else 0
-        out = {"range_exchange": 2 * (6 * C + carried) * _BYTES,
+        out = {"range_exchange": 2 * (6 * C + carried + int(shares)) * _BYTES,
                "solver": 2 * rounds * msg * _BYTES}
         out["total"] = out["range_exchange"] + out["solver"]
         return out
@@ -348,6 +423,8 @@ class DistributedFilter:
     exchange_step : bool
         Chebyshev and Jacobi: take one solver step before the range exchange and deliver its
         move with it (module docstring); GBP: ignored.
+    process_noise : {"factors", "congruence"}
+        How the information forgets with ``Q > 0`` (module docstring).
     """
 
     def __init__(self, model: RangeModel, *, q_m2_s3: float = 0.0,
@@ -357,9 +434,13 @@ class DistributedFilter:
                  loading: float = 0.3,
                  relinearise_s: float | None = DEFAULT_RELINEARISE_S,
                  second_order: bool = True, rtol: float = 1e-11,
-                 exchange_step: bool = True) -> None:
+                 exchange_step: bool = True, process_noise: str = "factors") -> None:
         if solver not in SOLVERS:
             raise ParameterError(f"solver = {solver!r} is not one of {', '.join(SOLVERS)}")
+        if process_noise not in PROCESS_NOISE_RULES:
+            raise ParameterError(f"process_noise = {process_noise!r} is not one of "
+                                 f"{', '.join(PROCESS_NOISE_RULES)}")
+        self.process_noise = process_noise
         self.model = model
         self.q = check_range("q_m2_s3", q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")
         self.rounds = check_int("rounds", rounds, low=1, high=1000)
@@ -380,6 +461,7 @@ class DistributedFilter:
         self.rtol = rtol
         self.exchange_step = bool(exchange_step) and solver in EXCHANGE_STEP_SOLVERS
         self.edges = DirectedEdges.of(model.links, model.n_sats)
+        self.factors = self.q > 0 and process_noise == "factors"
 
     def _check_diverged(self, x: FloatArray, radius0: FloatArray, k: int) -> None:
         """Raise :class:`EstimatorDiverged` when an estimate's orbit radius changed by half."""
@@ -400,7 +482,7 @@ class DistributedFilter:
     def bytes_per_link_epoch(self) -> dict[str, int]:
         """Bytes per active link and epoch, both directions (float64)."""
         return bytes_per_link_epoch(self.rounds, self.solver, self.M, self.p_loss,
-                                    self.exchange_step)
+                                    self.exchange_step, shares=self.factors)
 
     @property
     def steps_per_epoch(self) -> int:
@@ -426,7 +508,10 @@ class DistributedFilter:
             st.bp.transform(Pi)
         if self.q:
             Q = white_acceleration_q(dt, self.q)
-            self._process_noise(st, Q)
+            if self.factors:
+                self._forget_factors(st, Pi, Q)
+            else:
+                self._process_noise(st, Q)
             w = np.linalg.cholesky(Q) @ st.rng.standard_normal((x.shape[0], 6, self.M))
             st.e += w  # the truth's kick: not a move of any estimate, so nothing pending
 
@@ -445,6 +530,25 @@ class DistributedFilter:
         Y.diag = 0.5 * (Y.diag + _t(Y.diag))
         Y.off = _t(S[a]) @ Y.off @ S[b]
         st.r = _t(S) @ st.r
+
+    def _forget_factors(self, st: _State, Pi: FloatArray, Q: FloatArray) -> None:
+        """Propagate the unary and link factors by the STM inverses ``Pi`` and forget each on
+        its own with its shares of ``Q`` (module docstring); rebuild ``Y`` from them, scale
+        every residual by its new diagonal block over the old one, and add the change of the
+        link blocks for the moves not yet taken in (as a range update does)."""
+        Y, g = st.Y, self.edges
+        a, b = g.links[:, 0], g.links[:, 1]
+        U, F = forget_factors(st.U, st.F, g.links, Pi, Q)
+        st.U, st.F = U, F
+        diag = U.copy()
+        _add_blocks(diag, a, F[:, :6, :6])
+        _add_blocks(diag, b, F[:, 6:, 6:])
+        diag = 0.5 * (diag + _t(diag))
+        st.r = diag @ np.linalg.solve(Y.diag, st.r)
+        d_off = F[:, :6, 6:] - Y.off
+        Y.diag, Y.off = diag, F[:, :6, 6:].copy()
+        held = st.pending + st.pending_hi
+        st.r += g.gather(np.concatenate([_t(d_off), d_off]) @ held)
 
     def _refresh(self, st: _State, dmask: np.ndarray) -> None:
         """Messages over the directed edges ``dmask`` carried the senders' current states:
@@ -468,6 +572,12 @@ class DistributedFilter:
             A = _pad(u)
             off_old = Y.off[act].copy()
             _add_link_information(Y.diag, Y.off, st.r, act, i, j, A, A, w, inn)
+            if self.factors:
+                G = w[:, None, None] * A[:, :, None] * A[:, None, :]
+                st.F[act, :6, :6] += G
+                st.F[act, 6:, 6:] += G
+                st.F[act, :6, 6:] -= G
+                st.F[act, 6:, :6] -= G
             # moves not yet taken in were made against the old link blocks: a receiver
             # subtracts them with the new ones when they arrive, so it adds their change now
             d_off = np.zeros_like(Y.off)
@@ -479,7 +589,10 @@ class DistributedFilter:
             w, inn = self._innovations(u, h, st.e[gs_sat, :3],
                                        meas.gs_m[s.gs_offsets[k]:s.gs_offsets[k + 1]],
                                        s.sigma_gs_m, noise)
-            _add_station_information(Y.diag, st.r, gs_sat, _pad(u), w, inn)
+            A = _pad(u)
+            _add_station_information(Y.diag, st.r, gs_sat, A, w, inn)
+            if self.factors:
+                _add_blocks(st.U, gs_sat, w[:, None, None] * A[:, :, None] * A[:, None, :])
         Y.diag = 0.5 * (Y.diag + _t(Y.diag))
 
     def _innovations(self, u: FloatArray, h: FloatArray, de: FloatArray, z: FloatArray,
@@ -793,6 +906,10 @@ class _State:
         self.e = np.linalg.cholesky(P0) @ self.rng.standard_normal((n, 6, M))
         self.e0, self.x0, self.P0 = self.e.copy(), x.copy(), P0
         self.Y = BlockSparse(g, np.linalg.inv(P0), np.zeros((g.n_links, 6, 6)))
+        # the factors of Y (process_noise="factors" with Q > 0): unary (n, 6, 6) and per
+        # link (E, 12, 12), own state first
+        self.U = np.linalg.inv(P0) if f.factors else np.zeros((0, 6, 6))
+        self.F = np.zeros((g.n_links if f.factors else 0, 12, 12))
         self.r = np.zeros((n, 6, 1 + M))
         self.pending = np.zeros((2 * g.n_links, 6, 1 + M))
         self.step = np.zeros((n, 6, 1 + M))  # the Chebyshev iteration's last step
@@ -826,9 +943,11 @@ __all__ = [
     "DEFAULT_REPLICAS",
     "DEFAULT_ROUNDS",
     "EXCHANGE_STEP_SOLVERS",
+    "PROCESS_NOISE_RULES",
     "SOLVERS",
     "DistributedFilter",
     "bytes_per_link_epoch",
+    "forget_factors",
     "relinearisation_epochs",
     "steps_per_epoch",
 ]

@@ -243,6 +243,24 @@ def _forget(F: np.ndarray, Qf: np.ndarray) -> np.ndarray:
     return 0.5 * (out + np.swapaxes(out, -1, -2))
 
 
+def scalar_shares(Q: np.ndarray, Gu: np.ndarray, Ga: np.ndarray, Gb: np.ndarray,
+                  a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The noise of each factor at each of its satellites: ``Q / w`` with the shares ``w``
+    of a satellite in proportion to ``tr(Q F_ii)`` (unary blocks ``Gu``, link ends ``Ga`` on
+    satellites ``a`` and ``Gb`` on ``b``); proportional shares are the optimum of the scalar
+    case."""
+    su = np.einsum("ab,nba->n", Q, Gu)
+    sa = np.einsum("ab,lba->l", Q, Ga)
+    sb = np.einsum("ab,lba->l", Q, Gb)
+    tot = su.copy()
+    np.add.at(tot, a, sa)
+    np.add.at(tot, b, sb)
+    tiny = 1e-300
+    tot = np.maximum(tot, tiny)
+    return tuple(Q / np.maximum(x, tiny)[:, None, None]
+                 for x in (su / tot, sa / tot[a], sb / tot[b]))
+
+
 def factor_rule(s: Setup, evalk: list[int]) -> dict[int, float]:
     """The ``factors`` rule (module docstring): actual mean tr P_pos at evalk."""
     n, links = s.n, s.links
@@ -258,20 +276,10 @@ def factor_rule(s: Setup, evalk: list[int]) -> dict[int, float]:
             T = np.zeros((links.shape[0], 12, 12))
             T[:, :6, :6], T[:, 6:, 6:] = Pi[a], Pi[b]
             Fl = np.swapaxes(T, -1, -2) @ Fl @ T
-            # shares of each satellite's noise, in proportion to tr(Q F_ii)
-            su = np.einsum("ab,nba->n", s.Q, U)
-            sa = np.einsum("ab,lba->l", s.Q, Fl[:, :6, :6])
-            sb = np.einsum("ab,lba->l", s.Q, Fl[:, 6:, 6:])
-            tot = su.copy()
-            np.add.at(tot, a, sa)
-            np.add.at(tot, b, sb)
-            tiny = 1e-300
-            wu = np.maximum(su / tot, tiny)
-            wa, wb = np.maximum(sa / tot[a], tiny), np.maximum(sb / tot[b], tiny)
-            U = _forget(U, s.Q / wu[:, None, None])
+            Qu, Qa, Qb = scalar_shares(s.Q, U, Fl[:, :6, :6], Fl[:, 6:, 6:], a, b)
+            U = _forget(U, Qu)
             Qf = np.zeros_like(Fl)
-            Qf[:, :6, :6] = s.Q / wa[:, None, None]
-            Qf[:, 6:, 6:] = s.Q / wb[:, None, None]
+            Qf[:, :6, :6], Qf[:, 6:, 6:] = Qa, Qb
             Fl = _forget(Fl, Qf)
             F = s.blk(s.Phi[k - 1])
             Pt = F @ Pt @ F.T + s.Qb

@@ -245,3 +245,47 @@ def test_montecarlo_one_way_consistent_filter_with_clocks(case, tmp_path):
     assert s["matching_bound"] == "joint"
     assert s["efficiency"]["joint"]["window_ratio"] > 0.95
     assert s["anees_pos"]["window_mean"] < 1.2
+
+
+def _linear_clock_truth(traj, rng):
+    # the nominal orbits and clocks on their mean (bias + drift x t): a truth the filters'
+    # deterministic predictions follow exactly
+    x = _states(traj, 0.0)
+    b0, d0 = rng.normal(0.0, 300.0, x.shape[1]), rng.normal(0.0, 0.1, x.shape[1])
+    t = traj.t_s - traj.t_s[0]
+    x[..., 6] = b0[None] + t[:, None] * d0[None]
+    x[..., 7] = d0[None]
+    return x
+
+
+def test_relinearised_clock_ekf_is_the_ekf_along_the_truth_and_corrects_a_far_start(case):
+    # noise-free one-way ranges: started at the truth, the EKF stays on it, so relinearising
+    # along its estimate propagated back (orbits by the reversed flow, clocks by their mean)
+    # must give the same estimate and covariance (measured: 1e-4 of its sigma, the
+    # integrators); started 1 km / 1 ms off, the relinearised filter (one Gauss-Newton step
+    # of the batch problem at 150 and 300 s) ends nearer the truth (measured: 6 % in mean
+    # square; after 10 minutes most of the error is the prior's, not linearisation)
+    from dyncrb.clocks import clock_preset
+    from dyncrb.estimation.ekf import ClockJointEKF
+
+    _sc, model, traj = case
+    rng = np.random.default_rng(5)
+    truth = _linear_clock_truth(traj, rng)
+    cm = ClockRangeModel(model, "one_way")
+    meas = cm.true_measurements(traj.r_m, truth[..., 6])
+    P0 = np.diag([1000.0**2] * 3 + [1.0] * 3 + [3e5**2, 10.0**2])
+    clock = clock_preset("rubidium")
+    plain = ClockJointEKF(model, clock, "one_way").run(truth[0], P0, meas, truth=truth)
+    f = ClockJointEKF(model, clock, "one_way", relinearise_s=150.0)
+    relin = f.run(truth[0], P0, meas, truth=truth)
+    assert f.n_relinearised == 2  # 150 s and 300 s in a 600 s span (the next, 600 s, is its end)
+    # equal up to the integrators' differences: far below the filter's own sigma
+    d = np.linalg.norm(relin.x[..., :3] - plain.x[..., :3], axis=-1)
+    sig = np.sqrt(plain.trace_pos)
+    assert (d / sig).max() < 1e-4
+    np.testing.assert_allclose(relin.trace_pos, plain.trace_pos, rtol=1e-6)
+    x0 = truth[0] + rng.standard_normal(truth[0].shape) * np.sqrt(np.diag(P0))
+    far = ClockJointEKF(model, clock, "one_way").run(x0, P0, meas, truth=truth)
+    fixed = ClockJointEKF(model, clock, "one_way", relinearise_s=150.0).run(x0, P0, meas,
+                                                                             truth=truth)
+    assert fixed.pos_err2[-1].mean() < far.pos_err2[-1].mean()

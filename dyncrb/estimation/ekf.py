@@ -648,10 +648,15 @@ class JointEKF(ExtendedKalmanFilter):
         How the Joseph-form update is evaluated (see the module docstring).
     rtol : float
         Tolerance of the prediction integrator.
+    relinearise_s : float or None
+        With ``Q = 0``: at ``relinearise_s * 2^j`` after the first epoch, re-run the filter
+        over every range before the epoch, linearised along the current estimate propagated
+        back (:meth:`relinearise`); None (default): never.
     """
 
     def __init__(self, model: RangeModel, *, q_m2_s3: float = 0.0,
-                 update_form: str = "sparse", rtol: float = 1e-11) -> None:
+                 update_form: str = "sparse", rtol: float = 1e-11,
+                 relinearise_s: float | None = None) -> None:
         n = check_int("n_sats", model.n_sats, low=1, high=MAX_JOINT_SATS)
         if update_form not in UPDATE_FORMS:
             raise ParameterError(f"update_form = {update_form!r} is not one of "
@@ -662,6 +667,10 @@ class JointEKF(ExtendedKalmanFilter):
         self.q = check_range("q_m2_s3", q_m2_s3, low=0.0, high=1.0, unit="m^2/s^3")
         self.update_form = update_form
         self.rtol = rtol
+        self.relinearise_s = (None if relinearise_s is None else
+                              check_range("relinearise_s", relinearise_s, low=0.0,
+                                          low_inclusive=False, unit="s"))
+        self.n_relinearised = 0
 
     STATE = 6  # entries per satellite
 
@@ -676,9 +685,15 @@ class JointEKF(ExtendedKalmanFilter):
     def predict_step(self, dt_s: float) -> None:
         """Nonlinear prediction of the state and ``Phi P Phi^T + Q`` with block-diagonal Phi."""
         n, d = self.n_sats, self.STATE
-        N = d * n
         x, Phi = self._transition(self.x.reshape(n, d), dt_s)
         self.x = x.ravel()
+        self._predict_covariance(Phi, dt_s)
+        self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
+
+    def _predict_covariance(self, Phi: FloatArray, dt_s: float) -> None:
+        """``P <- Phi P Phi^T + Q`` with block-diagonal ``Phi`` (n, STATE, STATE)."""
+        n, d = self.n_sats, self.STATE
+        N = d * n
         # Phi P Phi^T = Phi (Phi P)^T for symmetric P, as two block-row products
         A = (Phi @ self.P.reshape(n, d, N)).reshape(N, N)
         P = (Phi @ np.ascontiguousarray(A.T).reshape(n, d, N)).reshape(N, N)
@@ -688,7 +703,6 @@ class JointEKF(ExtendedKalmanFilter):
             P4 = P.reshape(n, d, n, d)
             P4[idx, :, idx, :] += Q
         self.P = 0.5 * (P + P.T)
-        self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
 
     def update_epoch(self, k: int, meas: Measurements) -> None:
         """Update with all ranges of epoch ``k``."""
@@ -702,6 +716,67 @@ class JointEKF(ExtendedKalmanFilter):
             self.update(z, lambda _x: H, lambda _x: rows.h_m, R=np.diag(var))
             return
         self._sparse_update(rows.sparse(n), z - rows.h_m, var)
+
+    def _linearised(self, k: int, x: FloatArray, meas: Any
+                    ) -> tuple[sp.csr_matrix, FloatArray, FloatArray]:
+        """Jacobian (sparse), ``z - h(x)`` and variances of epoch ``k``'s measurements at the
+        states ``x`` (n, STATE)."""
+        rows = self.model.range_rows(k, x[:, :3])
+        z, var = self.model.epoch_measurements(k, meas)
+        return rows.sparse(self.n_sats), z - rows.h_m, var
+
+    def _back_trajectory(self, k: int) -> tuple[FloatArray, FloatArray]:
+        """The current estimate propagated back to every epoch ``0 ... k``: states (k + 1, n,
+        STATE) and the step STMs (k, n, STATE, STATE) from epoch ``m`` to ``m + 1``.  The
+        two-body + J2 flow is time-reversible: the backward flow is the forward one from
+        ``(r, -v)``."""
+        from dyncrb.bounds.joint import step_transition_matrices
+        from dyncrb.propagation.j2 import propagate_numerical
+
+        n, d, t = self.n_sats, self.STATE, self.model.t_s
+        x = self.x.reshape(n, d)
+        tau = t[k] - t[k::-1]
+        tr = propagate_numerical(x[:, :3], -x[:, 3:6], tau, rtol=self.rtol, with_stm=True)
+        assert tr.stm is not None
+        sgn = np.array([1.0, 1, 1, -1, -1, -1])
+        ref = np.empty((k + 1, n, d))
+        ref[:, :, :3] = tr.r_m[::-1]
+        ref[:, :, 3:6] = -tr.v_m_s[::-1]
+        cum = np.zeros((k + 1, n, d, d))
+        cum[:, :, :6, :6] = tr.stm[::-1] * sgn[:, None] * sgn[None, :]
+        if d > 6:
+            self._back_clocks(ref, cum, x, t[:k + 1])
+        return ref, step_transition_matrices(cum)
+
+    def _back_clocks(self, ref: FloatArray, cum: FloatArray, x: FloatArray,
+                     t: FloatArray) -> None:
+        """Clock states along :meth:`_back_trajectory` (none here)."""
+        raise AssertionError("no clock states")
+
+    def relinearise(self, k: int, meas: Any, x0: FloatArray, P0: FloatArray) -> None:
+        """Replace the predicted estimate and covariance at epoch ``k`` by those of the
+        filter over epochs ``0 ... k - 1`` linearised along the current estimate propagated
+        back (:meth:`_back_trajectory`): a linearised Kalman filter from the prior ``x0``,
+        ``P0`` (n, STATE) and (n, STATE, STATE), whose rows and STMs are evaluated on that
+        trajectory, not on the estimates of the time (kilometres off in the first minutes).
+        With Q = 0 this is one Gauss-Newton step of the batch problem at the current
+        estimate, so the first minutes' linearisation errors are not kept for ever."""
+        n, d = self.n_sats, self.STATE
+        ref, Phi = self._back_trajectory(k)
+        P = np.zeros((n, d, n, d))
+        P[np.arange(n), :, np.arange(n), :] = P0
+        self.P = P.reshape(d * n, d * n)
+        self.x = (x0 - ref[0]).ravel()  # the deviation from the reference
+        dt = np.diff(self.model.t_s[:k + 1])
+        for m in range(k):
+            H, y, var = self._linearised(m, ref[m], meas)
+            if y.size:
+                self._sparse_update(H, y - H @ self.x, var)
+            self.x = (Phi[m] @ self.x.reshape(n, d, 1)).ravel()
+            self._predict_covariance(Phi[m], float(dt[m]))
+        self.x = ref[k].ravel() + self.x
+        self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
+        self.n_relinearised += 1
 
     def _sparse_update(self, H: sp.csr_matrix, y: FloatArray, var: FloatArray) -> None:
         """The Joseph-form update with sparse rows ``H`` (m, dim), innovation ``y`` and noise
@@ -784,9 +859,15 @@ class JointEKF(ExtendedKalmanFilter):
         idx = np.arange(n)
         orb = (d * idx[:, None] + np.arange(6)).ravel()
         pos = (d * idx[:, None] + np.arange(3)).ravel()
+        from dyncrb.estimation.distributed import relinearisation_epochs
+
+        relin = set(relinearisation_epochs(s.t_s, self.relinearise_s, self.q))
+        self.n_relinearised = 0
         for k in range(s.n_times):
             if k:
                 self.predict_step(float(s.t_s[k] - s.t_s[k - 1]))
+            if k in relin:
+                self.relinearise(k, meas, x0, P0)
             self.update_epoch(k, meas)
             Pb = self.P.reshape(n, d, n, d)[idx, :6, idx, :6]
             P_orb = self.P if d == 6 else self.P[np.ix_(orb, orb)]
@@ -832,10 +913,27 @@ class ClockJointEKF(JointEKF):
     STATE = 8
 
     def __init__(self, model: RangeModel, clock: ClockModel, ranging: str, *,
-                 q_m2_s3: float = 0.0, rtol: float = 1e-11) -> None:
-        super().__init__(model, q_m2_s3=q_m2_s3, rtol=rtol)
+                 q_m2_s3: float = 0.0, rtol: float = 1e-11,
+                 relinearise_s: float | None = None) -> None:
+        super().__init__(model, q_m2_s3=q_m2_s3, rtol=rtol, relinearise_s=relinearise_s)
         self.clock = clock
         self.ranging = ClockRangeModel(model, ranging)
+
+    def _linearised(self, k: int, x: FloatArray, meas: Any
+                    ) -> tuple[sp.csr_matrix, FloatArray, FloatArray]:
+        rows = self.ranging.rows(k, x)
+        return rows.H, self.ranging.epoch_measurements(k, meas) - rows.h_m, rows.var_m2
+
+    def _back_clocks(self, ref: FloatArray, cum: FloatArray, x: FloatArray,
+                     t: FloatArray) -> None:
+        """The clocks back along the two-state model's mean: ``c dt(t_m) = c dt(t_k) -
+        c ddt/dt (t_k - t_m)``, drift constant; transition ``[[1, -tau], [0, 1]]``."""
+        tau = t[-1] - t
+        ref[:, :, 6] = x[None, :, 6] - tau[:, None] * x[None, :, 7]
+        ref[:, :, 7] = x[None, :, 7]
+        Phc = np.broadcast_to(np.eye(2), (tau.size, 2, 2)).copy()
+        Phc[:, 0, 1] = -tau
+        cum[:, :, 6:, 6:] = Phc[:, None]
 
     def _transition(self, x: FloatArray, dt_s: float) -> tuple[FloatArray, FloatArray]:
         return propagate_clock_step(x, dt_s, self.clock, rtol=self.rtol)

@@ -379,7 +379,8 @@ def test_factor_forgetting_beats_the_congruence_and_keeps_y_the_sum_of_its_facto
         rec = cls(pb.model, process_noise=rule, **kw).run(
             x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(0))
         off[rule] = np.sqrt(((rec.x[..., :3] - ekf.x[..., :3]) ** 2).sum(-1).mean())
-    assert len(seen) == pb.model.n_times - 1 and max(seen) < 1e-12
+    assert len(seen) == pb.model.n_times - 1
+    assert max(seen) < 1e-12
     assert off["factors"] < 0.8 * off["congruence"]
     with pytest.raises(ParameterError, match="process_noise = 'exact'"):
         DistributedFilter(pb.model, q_m2_s3=q, process_noise="exact")

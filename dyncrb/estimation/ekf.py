@@ -760,7 +760,19 @@ class JointEKF(ExtendedKalmanFilter):
         ``P0`` (n, STATE) and (n, STATE, STATE), whose rows and STMs are evaluated on that
         trajectory, not on the estimates of the time (kilometres off in the first minutes).
         With Q = 0 this is one Gauss-Newton step of the batch problem at the current
-        estimate, so the first minutes' linearisation errors are not kept for ever."""
+        estimate, so the first minutes' linearisation errors are not kept for ever.
+
+        Parameters
+        ----------
+        k : int
+            The epoch whose predicted estimate is replaced (``0 < k < n_times``).
+        meas : Measurements or ClockMeasurements
+            The trial's measurements (those before epoch ``k`` are used).
+        x0 : ndarray, shape (n_sats, STATE)
+            The prior estimates at ``t_s[0]``.
+        P0 : ndarray, shape (n_sats, STATE, STATE) or (STATE, STATE)
+            Their covariances.
+        """
         n, d = self.n_sats, self.STATE
         ref, Phi = self._back_trajectory(k)
         P = np.zeros((n, d, n, d))

@@ -104,7 +104,7 @@ ranges) and one 12 x 12 factor per link (its accumulated ranges).  Each is propa
 STMs of its satellites and forgotten on its own, ``F <- (F^+ + Q_F)^+``, with every satellite's
 noise ``Q`` divided among the factors that touch it: ``Q_F = blockdiag(Q / w_i, Q / w_j)``,
 the shares ``w`` of one satellite summing to 1 in proportion to ``tr(Q F_ii)``
-(``process_noise="factors"``, the default).  Treating the factors' predicted errors as
+(``process_noise="factors"``).  Treating the factors' predicted errors as
 independent with these inflated noises is covariance intersection on the shared process
 noise: the predicted information never exceeds the exact one, every factor stays positive
 semi-definite (so ``Y <= 2 D`` still holds for the Chebyshev spectrum), the sparsity of the
@@ -119,7 +119,10 @@ with the factors, against **2.27** with the congruence ``Y <- S^T Y S`` of the f
 (``process_noise="congruence"``: ``S = blockdiag(S_i)``, ``S_i^T P_i^-1 S_i = (P_i + Q)^-1``
 from the satellite's replica covariance; every marginal grows by ``Q`` but every correlation
 is kept, so the relative positions, which the ranges measure, never lose what the process
-noise takes from them).  Relinearisation needs ``Q = 0``.
+noise takes from them).  But with 10 solver rounds per epoch the factor rule is far worse
+(Walker, 20 trials: 182 times the joint PCRB over t >= 1000 s, position ANEES 0.91, against
+2.35 with the congruence): the solver does not keep up with the system it leaves, so the
+congruence stays the default until that is understood.  Relinearisation needs ``Q = 0``.
 
 Rounds and bytes
 ----------------
@@ -423,8 +426,9 @@ class DistributedFilter:
     exchange_step : bool
         Chebyshev and Jacobi: take one solver step before the range exchange and deliver its
         move with it (module docstring); GBP: ignored.
-    process_noise : {"factors", "congruence"}
-        How the information forgets with ``Q > 0`` (module docstring).
+    process_noise : {"congruence", "factors"}
+        How the information forgets with ``Q > 0`` (module docstring; default the congruence:
+        the factors are better with exact solves, but 10 rounds do not solve their system).
     """
 
     def __init__(self, model: RangeModel, *, q_m2_s3: float = 0.0,
@@ -434,7 +438,7 @@ class DistributedFilter:
                  loading: float = 0.3,
                  relinearise_s: float | None = DEFAULT_RELINEARISE_S,
                  second_order: bool = True, rtol: float = 1e-11,
-                 exchange_step: bool = True, process_noise: str = "factors") -> None:
+                 exchange_step: bool = True, process_noise: str = "congruence") -> None:
         if solver not in SOLVERS:
             raise ParameterError(f"solver = {solver!r} is not one of {', '.join(SOLVERS)}")
         if process_noise not in PROCESS_NOISE_RULES:

@@ -477,8 +477,7 @@ def _distributed_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
             "relinearisation_epochs": relinearisation_epochs(
                 cfg.scenario.t_s, DEFAULT_RELINEARISE_S, cfg.q_m2_s3),
             "bytes_per_link_epoch": bytes_per_link_epoch(cfg.rounds, cfg.mp_solver,
-                                                         cfg.replicas, cfg.message_loss,
-                                                         shares=cfg.q_m2_s3 > 0)}
+                                                         cfg.replicas, cfg.message_loss)}
 
 
 _BYTES = 8  # float64 payload

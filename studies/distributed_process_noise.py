@@ -69,6 +69,7 @@ from threadpoolctl import threadpool_limits
 
 from dyncrb.bounds.joint import step_transition_matrices
 from dyncrb.bounds.pcrb import white_acceleration_q
+from dyncrb.estimation.distributed import forget_factors
 from dyncrb.montecarlo.problem import MonteCarloConfig, build_problem
 from dyncrb.scenario import load_scenario
 
@@ -236,33 +237,9 @@ def information_rule(s: Setup, rule: str, evalk: list[int]) -> tuple[dict[int, f
     return out, indefinite
 
 
-def _forget(F: np.ndarray, Qf: np.ndarray) -> np.ndarray:
-    """``(F^+ + Qf)^+`` for PSD ``F`` (..., d, d), possibly singular: ``F (I + Qf F)^-1``."""
-    d = F.shape[-1]
-    out = F @ np.linalg.inv(np.eye(d) + Qf @ F)
-    return 0.5 * (out + np.swapaxes(out, -1, -2))
-
-
-def scalar_shares(Q: np.ndarray, Gu: np.ndarray, Ga: np.ndarray, Gb: np.ndarray,
-                  a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The noise of each factor at each of its satellites: ``Q / w`` with the shares ``w``
-    of a satellite in proportion to ``tr(Q F_ii)`` (unary blocks ``Gu``, link ends ``Ga`` on
-    satellites ``a`` and ``Gb`` on ``b``); proportional shares are the optimum of the scalar
-    case."""
-    su = np.einsum("ab,nba->n", Q, Gu)
-    sa = np.einsum("ab,lba->l", Q, Ga)
-    sb = np.einsum("ab,lba->l", Q, Gb)
-    tot = su.copy()
-    np.add.at(tot, a, sa)
-    np.add.at(tot, b, sb)
-    tiny = 1e-300
-    tot = np.maximum(tot, tiny)
-    return tuple(Q / np.maximum(x, tiny)[:, None, None]
-                 for x in (su / tot, sa / tot[a], sb / tot[b]))
-
-
 def factor_rule(s: Setup, evalk: list[int]) -> dict[int, float]:
-    """The ``factors`` rule (module docstring): actual mean tr P_pos at evalk."""
+    """The ``factors`` rule (module docstring; the filter's own
+    :func:`~dyncrb.estimation.distributed.forget_factors`): actual mean tr P_pos at evalk."""
     n, links = s.n, s.links
     a, b = links[:, 0], links[:, 1]
     U = np.broadcast_to(np.linalg.inv(s.blocks(s.P0)), (n, 6, 6)).copy()
@@ -271,16 +248,7 @@ def factor_rule(s: Setup, evalk: list[int]) -> dict[int, float]:
     out = {}
     for k in range(s.t.size):
         if k:
-            Pi = np.linalg.inv(s.Phi[k - 1])
-            U = np.swapaxes(Pi, -1, -2) @ U @ Pi
-            T = np.zeros((links.shape[0], 12, 12))
-            T[:, :6, :6], T[:, 6:, 6:] = Pi[a], Pi[b]
-            Fl = np.swapaxes(T, -1, -2) @ Fl @ T
-            Qu, Qa, Qb = scalar_shares(s.Q, U, Fl[:, :6, :6], Fl[:, 6:, 6:], a, b)
-            U = _forget(U, Qu)
-            Qf = np.zeros_like(Fl)
-            Qf[:, :6, :6], Qf[:, 6:, 6:] = Qa, Qb
-            Fl = _forget(Fl, Qf)
+            U, Fl = forget_factors(U, Fl, links, np.linalg.inv(s.Phi[k - 1]), s.Q)
             F = s.blk(s.Phi[k - 1])
             Pt = F @ Pt @ F.T + s.Qb
         rows = s.rows[k]

@@ -98,13 +98,12 @@ Process noise
 -------------
 With ``Q > 0`` the exact prediction ``(Phi Y^-1 Phi^T + Q)^-1`` is dense.  Truncating it to the
 blocks of the links (or two hops) is not even positive definite (measured: the filter diverges
-at once, ``studies/distributed_process_noise.py``), so the filter keeps ``Y`` as a sum of
-**factors** that stay local: one unary 6 x 6 factor per satellite (its prior and station
+at once, ``studies/distributed_process_noise.py``).  Two local rules are offered.  With
+``process_noise="factors"`` the filter keeps ``Y`` as a sum of **factors** that stay local: one unary 6 x 6 factor per satellite (its prior and station
 ranges) and one 12 x 12 factor per link (its accumulated ranges).  Each is propagated by the
 STMs of its satellites and forgotten on its own, ``F <- (F^+ + Q_F)^+``, with every satellite's
 noise ``Q`` divided among the factors that touch it: ``Q_F = blockdiag(Q / w_i, Q / w_j)``,
-the shares ``w`` of one satellite summing to 1 in proportion to ``tr(Q F_ii)``
-(``process_noise="factors"``).  Treating the factors' predicted errors as
+the shares ``w`` of one satellite summing to 1 in proportion to ``tr(Q F_ii)``.  Treating the factors' predicted errors as
 independent with these inflated noises is covariance intersection on the shared process
 noise: the predicted information never exceeds the exact one, every factor stays positive
 semi-definite (so ``Y <= 2 D`` still holds for the Chebyshev spectrum), the sparsity of the
@@ -115,8 +114,8 @@ satellite follows its diagonal block, ``r_i <- Y'_ii Y_ii^-1 r_i``.
 
 Measured with exact solves on Walker 12 x 10 at q = 1e-6 (the actual error covariance of each
 rule, ``studies/distributed_process_noise.py``): RMSE / joint PCRB over t >= 1000 s **1.35**
-with the factors, against **2.27** with the congruence ``Y <- S^T Y S`` of the first version
-(``process_noise="congruence"``: ``S = blockdiag(S_i)``, ``S_i^T P_i^-1 S_i = (P_i + Q)^-1``
+with the factors, against **2.27** with the congruence ``Y <- S^T Y S`` (the default,
+``process_noise="congruence"``: ``S = blockdiag(S_i)``, ``S_i^T P_i^-1 S_i = (P_i + Q)^-1``
 from the satellite's replica covariance; every marginal grows by ``Q`` but every correlation
 is kept, so the relative positions, which the ranges measure, never lose what the process
 noise takes from them).  But with 10 solver rounds per epoch the factor rule is far worse
@@ -159,7 +158,7 @@ from dyncrb.montecarlo.estimators import (
 )
 
 SOLVERS = ("chebyshev", "jacobi", "gbp")
-PROCESS_NOISE_RULES = ("factors", "congruence")
+PROCESS_NOISE_RULES = ("congruence", "factors")
 # the synchronised solvers, whose range exchange carries a step (GBP moves after its rounds)
 EXCHANGE_STEP_SOLVERS = ("chebyshev", "jacobi")
 DEFAULT_ROUNDS = 10
@@ -633,28 +632,23 @@ class DistributedFilter:
         back (one Gauss-Newton step of the Q = 0 batch problem at the current estimate).
 
         Each satellite back-propagates its own estimate and its copies of its neighbours'
-        (here: the propagation is done once for all), and recomputes its rows from the ranges
-        it stored; the replicas' range noise is regenerated from the per-epoch streams.  The
-        two-body + J2 flow is time-reversible, so the backward flow is the forward flow from
-        ``(r, -v)``: ``x(t_k - tau) = R x'(tau)``, ``Phi = R Phi' R``, ``R = diag(I, -I)``.
+        (here: the propagation is done once for all,
+        :func:`~dyncrb.propagation.j2.propagate_back`), and recomputes its rows from the
+        ranges it stored; the replicas' range noise is regenerated from the per-epoch
+        streams.
         """
-        from dyncrb.propagation.j2 import propagate_numerical
+        from dyncrb.propagation.j2 import propagate_back
 
         s, M, g = self.model, self.M, self.edges
         n = s.n_sats
         t = s.t_s
-        tau = t[k] - t[k::-1]  # epochs k, k-1, ..., 0
-        tr = propagate_numerical(st.x[:, :3], -st.x[:, 3:], tau, rtol=self.rtol,
-                                 with_stm=True)
-        assert tr.stm is not None
-        sgn = np.array([1.0, 1, 1, -1, -1, -1])
-        Phi = tr.stm[::-1] * sgn[:, None] * sgn[None, :]  # (k + 1, n, 6, 6), epoch-major
-        rr = tr.r_m[::-1]
+        xb, Phi = propagate_back(st.x, t[:k + 1], rtol=self.rtol)  # epoch-major, 0 ... k
+        rr = xb[..., :3]
         diag = np.zeros((n, 6, 6))
         off = np.zeros((g.n_links, 6, 6))
         r = np.zeros((n, 6, 1 + M))
         # prior on the states at t_0
-        x_bar0 = np.concatenate([tr.r_m[-1], -tr.v_m_s[-1]], axis=-1)
+        x_bar0 = xb[0]
         Pinv = np.linalg.inv(st.P0)
         P0t = _t(Phi[0]) @ Pinv
         diag += P0t @ Phi[0]

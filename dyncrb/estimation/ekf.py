@@ -727,23 +727,16 @@ class JointEKF(ExtendedKalmanFilter):
 
     def _back_trajectory(self, k: int) -> tuple[FloatArray, FloatArray]:
         """The current estimate propagated back to every epoch ``0 ... k``: states (k + 1, n,
-        STATE) and the step STMs (k, n, STATE, STATE) from epoch ``m`` to ``m + 1``.  The
-        two-body + J2 flow is time-reversible: the backward flow is the forward one from
-        ``(r, -v)``."""
+        STATE) and the step STMs (k, n, STATE, STATE) from epoch ``m`` to ``m + 1`` (orbits by
+        :func:`~dyncrb.propagation.j2.propagate_back`, clocks by :meth:`_back_clocks`)."""
         from dyncrb.bounds.joint import step_transition_matrices
-        from dyncrb.propagation.j2 import propagate_numerical
+        from dyncrb.propagation.j2 import propagate_back
 
         n, d, t = self.n_sats, self.STATE, self.model.t_s
         x = self.x.reshape(n, d)
-        tau = t[k] - t[k::-1]
-        tr = propagate_numerical(x[:, :3], -x[:, 3:6], tau, rtol=self.rtol, with_stm=True)
-        assert tr.stm is not None
-        sgn = np.array([1.0, 1, 1, -1, -1, -1])
         ref = np.empty((k + 1, n, d))
-        ref[:, :, :3] = tr.r_m[::-1]
-        ref[:, :, 3:6] = -tr.v_m_s[::-1]
         cum = np.zeros((k + 1, n, d, d))
-        cum[:, :, :6, :6] = tr.stm[::-1] * sgn[:, None] * sgn[None, :]
+        ref[..., :6], cum[..., :6, :6] = propagate_back(x[:, :6], t[:k + 1], rtol=self.rtol)
         if d > 6:
             self._back_clocks(ref, cum, x, t[:k + 1])
         return ref, step_transition_matrices(cum)

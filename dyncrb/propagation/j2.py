@@ -236,4 +236,37 @@ def propagate_numerical(
     return Trajectory(t_s=t, r_m=Y[:, :, 0:3].copy(), v_m_s=Y[:, :, 3:6].copy(), stm=stm)
 
 
-__all__ = ["acceleration_j2", "gravity_gradient_j2", "propagate_numerical"]
+def propagate_back(x: FloatArray, t_s: FloatArray, *, rtol: float = 1e-11
+                   ) -> tuple[FloatArray, FloatArray]:
+    """States ``x`` (n, 6) [m, m/s] at the last of the epochs ``t_s`` (increasing) propagated
+    back to every epoch, with their STMs.
+
+    The two-body + J2 flow is time-reversible: the backward flow is the forward one from
+    ``(r, -v)``, ``x(t_k - tau) = R x'(tau)``, ``Phi = R Phi' R``, ``R = diag(I, -I)``.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, 6)
+        States at ``t_s[-1]`` in the propagation frame.
+    t_s : ndarray, shape (k + 1,)
+        The epochs [s], increasing.
+    rtol : float, default 1e-11
+        Relative tolerance of the integrator.
+
+    Returns
+    -------
+    states : ndarray, shape (k + 1, n, 6)
+        The states at each epoch of ``t_s`` (epoch-major, in the order of ``t_s``).
+    stm : ndarray, shape (k + 1, n, 6, 6)
+        ``d x(t_m) / d x(t_k)`` for each epoch ``m`` (the identity at the last).
+    """
+    t_s = np.asarray(t_s, dtype=float)
+    tr = propagate_numerical(x[:, :3], -x[:, 3:6], t_s[-1] - t_s[::-1], rtol=rtol,
+                             with_stm=True)
+    assert tr.stm is not None
+    sgn = np.array([1.0, 1, 1, -1, -1, -1])
+    states = np.concatenate([tr.r_m, -tr.v_m_s], axis=-1)[::-1]
+    return states, tr.stm[::-1] * sgn[:, None] * sgn[None, :]
+
+
+__all__ = ["acceleration_j2", "gravity_gradient_j2", "propagate_back", "propagate_numerical"]

@@ -106,7 +106,7 @@ def _load_scenario_only(args: argparse.Namespace) -> object:
 
 def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
     from dyncrb.montecarlo.estimators import REGISTRY
-    from dyncrb.montecarlo.problem import MP_SOLVERS, NEIGHBOURS
+    from dyncrb.montecarlo.problem import MP_SOLVERS, NEIGHBOURS, PROCESS_NOISE_RULES
 
     p.add_argument("--estimator", choices=tuple(REGISTRY), required=True,
                    help="; ".join(f"{name}: {e.help}" for name, e in REGISTRY.items()))
@@ -148,6 +148,14 @@ def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
                    help="distributed: error replicas behind its covariance (default 128)")
     p.add_argument("--message-loss", type=float, default=0.0, metavar="P",
                    help="distributed: probability that a solver message is lost (default 0)")
+    p.add_argument("--process-noise", choices=PROCESS_NOISE_RULES, default="congruence",
+                   help="distributed, with --q > 0: how the information forgets: congruence "
+                   "(default; every marginal grows by Q, correlations kept) or factors (unary "
+                   "and link factors, each forgotten with its share of Q; docs/distributed.md)")
+    p.add_argument("--relinearise-s", type=float, default=None, metavar="S",
+                   help="ekf-joint with --q 0: re-run the filter over every earlier range, "
+                   "linearised along its current estimate, at S x 2^j seconds after the first "
+                   "epoch (default: never)")
     p.add_argument("--ranging", default=None, metavar="MODE",
                    help="ranging mode: synchronised (clock free, the paper's), or with clock "
                    "states two_way, one_way, dual_one_way (default: the scenario's "
@@ -631,7 +639,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         anchored=not args.anchorless, neighbours=args.neighbours,
         outage_probability=args.outages, window_epochs=args.window_epochs,
         rounds=args.rounds, mp_solver=args.mp_solver, replicas=args.replicas,
-        message_loss=args.message_loss, clock_prior_sigma_m=args.clock_prior_sigma_m,
+        message_loss=args.message_loss, process_noise=args.process_noise,
+        relinearise_s=args.relinearise_s, clock_prior_sigma_m=args.clock_prior_sigma_m,
         clock_prior_sigma_m_s=args.clock_prior_sigma_m_s,
         t_converged_s=(args.t_converged_s if args.t_converged_s is not None
                        else min(1000.0, 0.5 * float(sc.t_s[-1]))), t_nees_s=args.t_nees_s)

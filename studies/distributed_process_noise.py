@@ -46,7 +46,17 @@ Rules (``--rules``):
     inflated noises is covariance intersection on the shared process noise, so the result never
     exceeds the exact predicted information (conservative), every factor stays positive
     semi-definite, and the sparsity of the links is kept exactly; it is exact when all factors
-    of a satellite are proportional.
+    of a satellite are proportional.  The filter's estimate is propagated (``Phi x``) and
+    the factors weight it against the new ranges (the Joseph recursion with the gain
+    ``Y^-1 H^T R^-1``).
+``factors-fused``
+    the same factors, each carrying its own information vector (a Gaussian
+    pseudo-measurement of its satellites' states, forgotten with it: ``eta <- (I + F~
+    Q_F)^-1 T^-T eta``), and the estimate their fused solve ``Y^-1 sum eta``: what
+    :class:`~dyncrb.estimation.distributed.DistributedFilter` with ``process_noise="factors"``
+    converges to, since the per-factor carry is local while the propagated estimate of
+    ``factors`` needs the global ``Y' Y^-1 r``.  Its error is a Monte Carlo over
+    ``--samples`` draws of the linear error recursion (exact solves).
 
     python studies/distributed_process_noise.py [--q 1e-6] [--rules congruence window-10 ...]
         [--every 20] [--out results/distributed_process_noise.json]
@@ -73,7 +83,7 @@ from dyncrb.estimation.distributed import forget_factors
 from dyncrb.montecarlo.problem import MonteCarloConfig, build_problem
 from dyncrb.scenario import load_scenario
 
-RULES_HELP = ("exact, congruence, window-L, exact-H, woodbury0-H, factors "
+RULES_HELP = ("exact, congruence, window-L, exact-H, woodbury0-H, factors, factors-fused "
               "(module docstring)")
 
 
@@ -276,6 +286,64 @@ def factor_rule(s: Setup, evalk: list[int]) -> dict[int, float]:
     return out
 
 
+def factor_fused_rule(s: Setup, evalk: list[int], samples: int = 256, seed: int = 0
+                      ) -> dict[int, float]:
+    """The ``factors-fused`` rule (module docstring): the factors' information vectors are
+    carried with them (:func:`~dyncrb.estimation.distributed.forget_factors` with ``ru``,
+    ``rf``) and the estimate is their fused solve ``Y^-1 sum eta_F``.  Its error is linear in
+    the prior error, the process noise and the range noise; this runs ``samples`` draws of
+    those through the factor recursion (exact solves) and returns the mean over draws of the
+    mean over satellites of the squared position error at evalk [m^2]."""
+    n, links = s.n, s.links
+    a, b = links[:, 0], links[:, 1]
+    rng = np.random.default_rng(seed)
+    P0 = s.blocks(s.P0)
+    U = np.linalg.inv(P0)
+    Fl = np.zeros((links.shape[0], 12, 12))
+    eu = np.linalg.solve(P0, np.linalg.cholesky(P0) @ rng.standard_normal((n, 6, samples)))
+    ef = np.zeros((links.shape[0], 12, samples))
+    LQ = np.linalg.cholesky(s.Q)
+    out = {}
+    for k in range(s.t.size):
+        if k:
+            U, Fl, eu, ef = forget_factors(U, Fl, links, np.linalg.inv(s.Phi[k - 1]), s.Q,
+                                           eu, ef)
+            w = LQ @ rng.standard_normal((n, 6, samples))  # the truth's process noise
+            eu = eu - U @ w
+            ef = ef - Fl @ np.concatenate([w[a], w[b]], axis=1)
+        rows = s.rows[k]
+        m = rows.n_links
+        if m:
+            act = np.flatnonzero(s.active[k])
+            u = rows.u[:m]
+            g = np.einsum("ma,mb->mab", u, u) / s.sigma[0] ** 2
+            Fl[act, :3, :3] += g
+            Fl[act, 6:9, 6:9] += g
+            Fl[act, :3, 6:9] -= g
+            Fl[act, 6:9, :3] -= g
+            v = u[:, :, None] * (rng.standard_normal((m, 1, samples)) / s.sigma[0])
+            ef[act, :3] += v
+            ef[act, 6:9] -= v
+        gs = rows.sat_a[m:]
+        if gs.size:
+            u = rows.u[m:]
+            np.add.at(U[:, :3, :3], gs, np.einsum("ma,mb->mab", u, u) / s.sigma[1] ** 2)
+            np.add.at(eu[:, :3], gs,
+                      u[:, :, None] * (rng.standard_normal((gs.size, 1, samples)) / s.sigma[1]))
+        Y = s.blk(U)
+        Y4 = Y.reshape(n, 6, n, 6)
+        for (i, j), (ri, rj) in (((a, a), (0, 0)), ((b, b), (6, 6)), ((a, b), (0, 6)),
+                                 ((b, a), (6, 0))):
+            np.add.at(Y4, (i, slice(None), j, slice(None)), Fl[:, ri:ri + 6, rj:rj + 6])
+        eta = eu.copy()
+        np.add.at(eta, a, ef[:, :6])
+        np.add.at(eta, b, ef[:, 6:])
+        if k in evalk:
+            e = np.linalg.solve(Y, eta.reshape(6 * n, samples)).reshape(n, 6, samples)
+            out[k] = float((e[:, :3] ** 2).sum(1).mean())
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--q", type=float, default=1e-6, help="white-acceleration PSD [m^2/s^3]")
@@ -284,6 +352,8 @@ def main(argv: list[str] | None = None) -> int:
                    help=RULES_HELP)
     p.add_argument("--every", type=int, default=20,
                    help="window-L: evaluate every this many epochs of the window")
+    p.add_argument("--samples", type=int, default=256,
+                   help="factors-fused: Monte Carlo draws of the error")
     p.add_argument("--t-window-s", type=float, default=1000.0)
     p.add_argument("--duration-s", type=float, default=None,
                    help="span [s] (default: the scenario's; shorter for a quick check)")
@@ -291,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     for r in a.rules:
         head, _, tail = r.partition("-")
-        ok = (r in ("exact", "congruence", "factors") or (head == "window" and tail.isdigit())
+        ok = (r in ("exact", "congruence", "factors", "factors-fused") or (head == "window" and tail.isdigit())
               or (head in ("exact", "woodbury0") and tail in ("1", "2")))
         if not ok:
             print(f"--rules: {r!r} is not one of {RULES_HELP}", file=sys.stderr)
@@ -316,6 +386,8 @@ def main(argv: list[str] | None = None) -> int:
                 act, ks = cong, win
             elif r == "factors":
                 act, ks = factor_rule(s, win), win
+            elif r == "factors-fused":
+                act, ks = factor_fused_rule(s, win, a.samples), win
             elif r.startswith("window-"):
                 ks = sparse
                 act = window(s, int(r.split("-")[1]), ks, kept)

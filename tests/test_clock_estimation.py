@@ -289,3 +289,33 @@ def test_relinearised_clock_ekf_is_the_ekf_along_the_truth_and_corrects_a_far_st
     fixed = ClockJointEKF(model, clock, "one_way", relinearise_s=150.0).run(x0, P0, meas,
                                                                              truth=truth)
     assert fixed.pos_err2[-1].mean() < far.pos_err2[-1].mean()
+
+
+def test_later_options_enter_the_fingerprint_only_where_read_and_set(case, tmp_path, capsys):
+    # process_noise (distributed) and relinearise_s (ekf-joint) were added after runs were
+    # made: at their defaults they leave every fingerprint as it was; set, they change the
+    # fingerprint of the estimator that reads them only
+    from dyncrb.cli import main
+    from dyncrb.montecarlo.problem import MonteCarloConfig
+
+    sc = case[0]
+    kw = {"scenario": sc, "t_converged_s": 300.0}
+    for est, field, value in (("ekf-joint", "relinearise_s", 250.0),
+                              ("distributed", "process_noise", "factors")):
+        base = MonteCarloConfig(estimator=est, **kw)
+        assert field not in base.describe()
+        assert MonteCarloConfig(estimator=est, **{field: value}, **kw).describe()[field] == value
+        assert MonteCarloConfig(estimator=est, **{field: value}, **kw).fingerprint() \
+            != base.fingerprint()
+        other = "fg-batch"
+        assert MonteCarloConfig(estimator=other, **{field: value}, **kw).fingerprint() \
+            == MonteCarloConfig(estimator=other, **kw).fingerprint()
+    with pytest.raises(ParameterError, match=r"process_noise = 'exact' is not one of"):
+        MonteCarloConfig(estimator="distributed", process_noise="exact", **kw)
+    with pytest.raises(ParameterError, match=r"relinearise_s = -1"):
+        MonteCarloConfig(estimator="ekf-joint", relinearise_s=-1.0, **kw)
+    assert main(["montecarlo", "--estimator", "ekf-joint", "--trials", "1", "--out",
+                 str(tmp_path / "mc"), "--relinearise-s", "0", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "relinearise_s = 0" in err[0]

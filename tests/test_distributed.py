@@ -10,6 +10,7 @@ from dyncrb._validation import ParameterError
 from dyncrb.bounds.pcrb import white_acceleration_q
 from dyncrb.cli import main
 from dyncrb.estimation.distributed import (
+    PROCESS_NOISE_RULES,
     SOLVERS,
     DistributedFilter,
     _State,
@@ -20,6 +21,7 @@ from dyncrb.estimation.ekf import JointEKF
 from dyncrb.montecarlo import MonteCarloConfig, build_problem
 from dyncrb.montecarlo.estimators import EstimatorDiverged
 from dyncrb.montecarlo.problem import MP_SOLVERS, trial_truth_and_measurements
+from dyncrb.montecarlo.problem import PROCESS_NOISE_RULES as problem_rules
 from dyncrb.scenario import load_scenario
 
 _PROBLEMS: dict = {}
@@ -281,6 +283,7 @@ def test_schedule_and_message_sizes():
 def test_the_light_solver_list_is_the_filters():
     # montecarlo.problem cannot import the estimator (filterpy), so it keeps its own copy
     assert MP_SOLVERS == SOLVERS
+    assert problem_rules == PROCESS_NOISE_RULES
 
 
 @pytest.mark.parametrize(("kw", "expected"), [
@@ -367,12 +370,21 @@ def test_factor_forgetting_beats_the_congruence_and_keeps_y_the_sum_of_its_facto
     ekf = JointEKF(pb.model, q_m2_s3=q).run(x0, pb.P0, meas, truth=truth)
     seen = []
 
+    held = []
+
     class Checked(DistributedFilter):
         def _forget_factors(self, st, Pi, Q):
             super()._forget_factors(st, Pi, Q)
             Y = st.Y.dense()
             seen.append(np.abs(Y - _assemble(st.U, st.F, self.edges.links)).max()
                         / np.abs(Y).max())
+
+        def _solve(self, st, dmask):
+            # every satellite's residual is the sum of its views of its factors' residuals,
+            # through the ranges, moves and take-ins of an epoch (and the carry at the next)
+            super()._solve(st, dmask)
+            parts = st.Ru + self.edges.gather(st.R[:, :6])
+            held.append(np.abs(st.r - parts).max() / np.abs(st.r).max())
 
     off = {}
     for rule, cls in (("factors", Checked), ("congruence", DistributedFilter)):
@@ -381,6 +393,8 @@ def test_factor_forgetting_beats_the_congruence_and_keeps_y_the_sum_of_its_facto
         off[rule] = np.sqrt(((rec.x[..., :3] - ekf.x[..., :3]) ** 2).sum(-1).mean())
     assert len(seen) == pb.model.n_times - 1
     assert max(seen) < 1e-12
+    assert len(held) == pb.model.n_times
+    assert max(held) < 1e-9
     assert off["factors"] < 0.8 * off["congruence"]
     with pytest.raises(ParameterError, match="process_noise = 'exact'"):
         DistributedFilter(pb.model, q_m2_s3=q, process_noise="exact")

@@ -182,15 +182,19 @@ def _pad(u: FloatArray) -> FloatArray:
     return np.concatenate([u, np.zeros_like(u)], axis=-1)
 
 
-def _forget(F: FloatArray, Qf: FloatArray) -> FloatArray:
+def _forget(F: FloatArray, Qf: FloatArray, r: FloatArray | None = None
+            ) -> tuple[FloatArray, FloatArray | None]:
     """``(F^+ + Qf)^+`` of positive semi-definite factors ``F`` (..., d, d), singular ones
-    too: ``F (I + Qf F)^-1``, symmetrised."""
-    out = F @ np.linalg.inv(np.eye(F.shape[-1]) + Qf @ F)
-    return 0.5 * (out + _t(out))
+    too: ``F (I + Qf F)^-1``, symmetrised; and the factors' information vectors (or
+    residuals) ``r`` (..., d, C) carried with them, ``(I + F Qf)^-1 r``."""
+    Minv = np.linalg.inv(np.eye(F.shape[-1]) + Qf @ F)
+    out = F @ Minv
+    return 0.5 * (out + _t(out)), (None if r is None else _t(Minv) @ r)
 
 
 def forget_factors(U: FloatArray, F: FloatArray, links: np.ndarray, Pi: FloatArray,
-                   Q: FloatArray) -> tuple[FloatArray, FloatArray]:
+                   Q: FloatArray, ru: FloatArray | None = None, rf: FloatArray | None = None
+                   ) -> tuple[FloatArray, ...]:
     """The factor-wise prediction of the information (module docstring, Process noise).
 
     Parameters
@@ -204,6 +208,9 @@ def forget_factors(U: FloatArray, F: FloatArray, links: np.ndarray, Pi: FloatArr
         Inverses of the satellites' STMs over the step.
     Q : ndarray, shape (6, 6)
         Every satellite's process noise over the step [m^2, m^2/s, m^2/s^2].
+    ru, rf : ndarray, shape (n, 6, C) and (E, 12, C), optional
+        The factors' information vectors, or their residuals ``eta_F - F x`` at an estimate
+        ``x`` (columns: the estimate and any replicas), carried with them when both are given.
 
     Returns
     -------
@@ -214,12 +221,22 @@ def forget_factors(U: FloatArray, F: FloatArray, links: np.ndarray, Pi: FloatArr
         in proportion to ``tr(Q F_ii)`` (summing to 1).  Their sum never exceeds the exact
         ``(Phi Y^-1 Phi^T + Q)^-1`` of their sum ``Y`` (covariance intersection on the
         shared noise), and equals it when a satellite's factors are proportional.
+    ru, rf : ndarray
+        Only when given: carried exactly as each factor's own prediction carries its
+        information vector, ``r <- (I + F~ Q_F)^-1 T^-T r`` (``F~`` the propagated factor):
+        a factor read as a Gaussian pseudo-measurement ``(F, eta)`` of its satellites' states
+        keeps its mean, and a residual at ``x`` becomes the residual at ``T x`` (since
+        ``(I + F~ Q_F)^-1 T^-T F = F' T``), so the moves of an estimate can be taken in after
+        the prediction with the new factors.
     """
     a, b = links[:, 0], links[:, 1]
+    carry = ru is not None and rf is not None
     U = _t(Pi) @ U @ Pi
     T = np.zeros((a.size, 12, 12))
     T[:, :6, :6], T[:, 6:, 6:] = Pi[a], Pi[b]
     F = _t(T) @ F @ T
+    if carry:
+        ru, rf = _t(Pi) @ ru, _t(T) @ rf
     su = np.einsum("ab,nba->n", Q, U)
     sa = np.einsum("ab,lba->l", Q, F[:, :6, :6])
     sb = np.einsum("ab,lba->l", Q, F[:, 6:, 6:])
@@ -228,11 +245,22 @@ def forget_factors(U: FloatArray, F: FloatArray, links: np.ndarray, Pi: FloatArr
     np.add.at(tot, b, sb)
     tot = np.maximum(tot, np.finfo(float).tiny)
     floor = 1e-12  # a factor with a smaller share has nothing left worth keeping
-    U = _forget(U, Q / np.maximum(su / tot, floor)[:, None, None])
+    U, ru = _forget(U, Q / np.maximum(su / tot, floor)[:, None, None], ru if carry else None)
     Qf = np.zeros_like(F)
     Qf[:, :6, :6] = Q / np.maximum(sa / tot[a], floor)[:, None, None]
     Qf[:, 6:, 6:] = Q / np.maximum(sb / tot[b], floor)[:, None, None]
-    return U, _forget(F, Qf)
+    F, rf = _forget(F, Qf, rf if carry else None)
+    return (U, F, ru, rf) if carry else (U, F)
+
+
+_SWAP = np.r_[6:12, 0:6]  # (x_i, x_j) <-> (x_j, x_i)
+
+
+def _receiver_first(F: FloatArray) -> FloatArray:
+    """Link factors (E, 12, 12) on ``(x_i, x_j)`` in the order of the directed edges'
+    receivers (2E, 12, 12): edge ``e < E`` is received by ``j``, ``(x_j, x_i)``; ``e >= E``
+    by ``i``."""
+    return np.concatenate([F[:, _SWAP][:, :, _SWAP], F])
 
 
 def _add_link_information(diag: FloatArray, off: FloatArray, r: FloatArray,
@@ -536,30 +564,39 @@ class DistributedFilter:
 
     def _forget_factors(self, st: _State, Pi: FloatArray, Q: FloatArray) -> None:
         """Propagate the unary and link factors by the STM inverses ``Pi`` and forget each on
-        its own with its shares of ``Q`` (module docstring); rebuild ``Y`` from them, scale
-        every residual by its new diagonal block over the old one, and add the change of the
-        link blocks for the moves not yet taken in (as a range update does)."""
+        its own with its shares of ``Q`` (module docstring), each carrying its residuals
+        exactly (:func:`forget_factors`); rebuild ``Y`` and every satellite's residual from
+        them.  Both ends of a link carry their own view of its factor's residual: the moves
+        each has not yet taken in are taken in later with the new factor, which is exact
+        (:func:`forget_factors`, Returns)."""
         Y, g = st.Y, self.edges
+        E, C = g.n_links, st.Ru.shape[-1]
         a, b = g.links[:, 0], g.links[:, 1]
-        U, F = forget_factors(st.U, st.F, g.links, Pi, Q)
-        st.U, st.F = U, F
+        rf = np.concatenate([st.R[:E][:, _SWAP], st.R[E:]], axis=-1)  # link order
+        U, F, ru, rf = forget_factors(st.U, st.F, g.links, Pi, Q, st.Ru, rf)
+        st.U, st.F, st.Ru = U, F, ru
+        st.R = np.concatenate([rf[:, :, :C][:, _SWAP], rf[:, :, C:]])
+        st.Fd = _receiver_first(F)
         diag = U.copy()
         _add_blocks(diag, a, F[:, :6, :6])
         _add_blocks(diag, b, F[:, 6:, 6:])
-        diag = 0.5 * (diag + _t(diag))
-        st.r = diag @ np.linalg.solve(Y.diag, st.r)
-        d_off = F[:, :6, 6:] - Y.off
-        Y.diag, Y.off = diag, F[:, :6, 6:].copy()
-        held = st.pending + st.pending_hi
-        st.r += g.gather(np.concatenate([_t(d_off), d_off]) @ held)
+        Y.diag, Y.off = 0.5 * (diag + _t(diag)), F[:, :6, 6:].copy()
+        st.r = st.Ru + g.gather(st.R[:, :6])
+
+    def _hear(self, st: _State, heard: FloatArray) -> None:
+        """Receivers take in their senders' moves ``heard`` (2E, 6, 1 + M; zero where none):
+        into their residuals by the link blocks, and (factors) into their views of the link
+        factors' residuals."""
+        st.r -= self.edges.gather(st.Y.edge_blocks() @ heard)
+        if self.factors:
+            st.R -= st.Fd[:, :, 6:] @ heard
 
     def _refresh(self, st: _State, dmask: np.ndarray) -> None:
         """Messages over the directed edges ``dmask`` carried the senders' current states:
         their pending moves enter the receivers' residuals."""
         if not dmask.any():
             return
-        heard = np.where(dmask[:, None, None], st.pending, 0.0)
-        st.r -= self.edges.gather(st.Y.edge_blocks() @ heard)
+        self._hear(st, np.where(dmask[:, None, None], st.pending, 0.0))
         st.pending[dmask] = 0.0
 
     def _update(self, st: _State, k: int, meas: Measurements) -> None:
@@ -575,18 +612,15 @@ class DistributedFilter:
             A = _pad(u)
             off_old = Y.off[act].copy()
             _add_link_information(Y.diag, Y.off, st.r, act, i, j, A, A, w, inn)
-            if self.factors:
-                G = w[:, None, None] * A[:, :, None] * A[:, None, :]
-                st.F[act, :6, :6] += G
-                st.F[act, 6:, 6:] += G
-                st.F[act, :6, 6:] -= G
-                st.F[act, 6:, :6] -= G
             # moves not yet taken in were made against the old link blocks: a receiver
             # subtracts them with the new ones when they arrive, so it adds their change now
             d_off = np.zeros_like(Y.off)
             d_off[act] = Y.off[act] - off_old
             held = st.pending + st.pending_hi
             st.r += self.edges.gather(np.concatenate([_t(d_off), d_off]) @ held)
+            if self.factors:
+                self._add_link_factors(st, act, w[:, None, None] * A[:, :, None] * A[:, None, :],
+                                       w[:, None, None] * A[:, :, None] * inn[:, None, :], held)
         if gs_sat.size:
             h, u = range_geometry(st.x[gs_sat, :3], gs_pos)
             w, inn = self._innovations(u, h, st.e[gs_sat, :3],
@@ -596,7 +630,24 @@ class DistributedFilter:
             _add_station_information(Y.diag, st.r, gs_sat, A, w, inn)
             if self.factors:
                 _add_blocks(st.U, gs_sat, w[:, None, None] * A[:, :, None] * A[:, None, :])
+                _add_blocks(st.Ru, gs_sat, w[:, None, None] * A[:, :, None] * inn[:, None, :])
         Y.diag = 0.5 * (Y.diag + _t(Y.diag))
+
+    def _add_link_factors(self, st: _State, act: np.ndarray, G: FloatArray, hv: FloatArray,
+                          held: FloatArray) -> None:
+        """Ranges of the links ``act`` into their factors (information ``G`` (m, 6, 6) on
+        ``[x_i - x_j]``, ``hv = w A^T inn`` (m, 6, 1 + M)) and into both ends' views of the
+        factors' residuals, each at the sender's position it knows (the moves ``held``
+        (2E, 6, 1 + M) it has not taken in: ``R += G_d[:, src] held``, as for ``r``)."""
+        E = self.edges.n_links
+        st.F[act, :6, :6] += G
+        st.F[act, 6:, 6:] += G
+        st.F[act, :6, 6:] -= G
+        st.F[act, 6:, :6] -= G
+        for e, sign in ((act, -1.0), (act + E, 1.0)):  # the views of j (e < E) and i
+            st.R[e, :6] += sign * hv - G @ held[e]
+            st.R[e, 6:] += -sign * hv + G @ held[e]
+        st.Fd = _receiver_first(st.F)
 
     def _innovations(self, u: FloatArray, h: FloatArray, de: FloatArray, z: FloatArray,
                      sigma: float, noise: np.random.Generator
@@ -692,6 +743,9 @@ class DistributedFilter:
         st.x = st.x + delta[:, :, 0]
         st.e = st.e + delta[:, :, 1:]
         st.r = st.r - st.Y.diag @ delta
+        if self.factors:
+            st.Ru = st.Ru - st.U @ delta
+            st.R = st.R - st.Fd[:, :, :6] @ delta[self.edges.dst]
 
     def _apply(self, st: _State, delta: FloatArray) -> None:
         """:meth:`_move`, the moves pending on every out-edge (GBP: no synchroniser)."""
@@ -797,13 +851,11 @@ class DistributedFilter:
         """Receivers take the neighbours' moves they have received into their residuals,
         up to their own step count (at most two sender steps per edge)."""
         g = self.edges
-        blocks = st.Y.edge_blocks()
         for _pass in range(2):
             take = dmask & (st.known < np.minimum(st.got, st.steps[g.dst]))
             if not take.any():
                 return
-            heard = np.where(take[:, None, None], st.pending, 0.0)
-            st.r -= g.gather(blocks @ heard)
+            self._hear(st, np.where(take[:, None, None], st.pending, 0.0))
             st.pending[take] = st.pending_hi[take]
             st.pending_hi[take] = 0.0
             st.known[take] += 1
@@ -820,8 +872,7 @@ class DistributedFilter:
         g = self.edges
         new = dmask & ~st.was_active
         if new.any():
-            heard = np.where(new[:, None, None], st.pending + st.pending_hi, 0.0)
-            st.r -= g.gather(st.Y.edge_blocks() @ heard)
+            self._hear(st, np.where(new[:, None, None], st.pending + st.pending_hi, 0.0))
             st.pending[new] = 0.0
             st.pending_hi[new] = 0.0
             st.known[new] = st.got[new] = st.steps[g.src[new]]
@@ -908,6 +959,13 @@ class _State:
         # link (E, 12, 12), own state first
         self.U = np.linalg.inv(P0) if f.factors else np.zeros((0, 6, 6))
         self.F = np.zeros((g.n_links if f.factors else 0, 12, 12))
+        # their residuals: the unary ones (n, 6, 1 + M), and per directed edge the receiver's
+        # view of its link factor's (2E, 12, 1 + M), the receiver's half first, at the
+        # sender's position the receiver knows; F in the receivers' order (2E, 12, 12)
+        ne = 2 * g.n_links if f.factors else 0
+        self.Ru = np.zeros((n if f.factors else 0, 6, 1 + M))
+        self.R = np.zeros((ne, 12, 1 + M))
+        self.Fd = np.zeros((ne, 12, 12))
         self.r = np.zeros((n, 6, 1 + M))
         self.pending = np.zeros((2 * g.n_links, 6, 1 + M))
         self.step = np.zeros((n, 6, 1 + M))  # the Chebyshev iteration's last step

@@ -424,9 +424,10 @@ def _run_ekf_joint(pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArr
     if pb.ranging is not None:
         assert pb.clock is not None
         return ClockJointEKF(pb.model, pb.clock, pb.ranging.ranging, q_m2_s3=cfg.q_m2_s3,
-                             rtol=rtol).run(x0, P0, meas, truth=truth,
+                             rtol=rtol, relinearise_s=cfg.relinearise_s).run(x0, P0, meas, truth=truth,
                                             keep_covariance=keep_covariance)
-    return JointEKF(pb.model, q_m2_s3=cfg.q_m2_s3, rtol=rtol).run(
+    return JointEKF(pb.model, q_m2_s3=cfg.q_m2_s3, rtol=rtol,
+                    relinearise_s=cfg.relinearise_s).run(
         x0, P0, meas, truth=truth, keep_covariance=keep_covariance)
 
 
@@ -450,7 +451,7 @@ def _distributed_filter(pb: Problem) -> Any:
     cfg = pb.config
     return DistributedFilter(pb.model, q_m2_s3=cfg.q_m2_s3, rounds=cfg.rounds,
                              solver=cfg.mp_solver, replicas=cfg.replicas,
-                             message_loss=cfg.message_loss,
+                             message_loss=cfg.message_loss, process_noise=cfg.process_noise,
                              rtol=cfg.scenario.propagation.rtol)
 
 
@@ -473,11 +474,12 @@ def _distributed_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
     return {"rounds_per_epoch": cfg.rounds,
             "steps_per_epoch": steps_per_epoch(cfg.rounds, cfg.mp_solver),
             "solver": cfg.mp_solver, "replicas": cfg.replicas,
-            "message_loss": cfg.message_loss,
+            "message_loss": cfg.message_loss, "process_noise": cfg.process_noise,
             "relinearisation_epochs": relinearisation_epochs(
                 cfg.scenario.t_s, DEFAULT_RELINEARISE_S, cfg.q_m2_s3),
-            "bytes_per_link_epoch": bytes_per_link_epoch(cfg.rounds, cfg.mp_solver,
-                                                         cfg.replicas, cfg.message_loss)}
+            "bytes_per_link_epoch": bytes_per_link_epoch(
+                cfg.rounds, cfg.mp_solver, cfg.replicas, cfg.message_loss,
+                shares=cfg.q_m2_s3 > 0 and cfg.process_noise == "factors")}
 
 
 _BYTES = 8  # float64 payload
@@ -528,14 +530,15 @@ register(EstimatorEntry(
     costs=_local_costs))
 register(EstimatorEntry(
     name="ekf-joint", run=_run_ekf_joint, help="centralised EKF (also with clock states)",
-    bound="joint", reported_bounds=("joint", "per_satellite"), options=("q_m2_s3",),
+    bound="joint", reported_bounds=("joint", "per_satellite"),
+    options=("q_m2_s3", "relinearise_s"),
     clocks=True, costs=_central_costs))
 register(EstimatorEntry(
     name="distributed", run=_run_distributed,
     help="distributed information filter: message passing over the links, replica "
-    "covariances (see --rounds, --mp-solver, --replicas, --message-loss)",
+    "covariances (see --rounds, --mp-solver, --replicas, --message-loss, --process-noise)",
     bound="joint", reported_bounds=("joint", "per_satellite"),
-    options=("q_m2_s3", "rounds", "mp_solver", "replicas", "message_loss"),
+    options=("q_m2_s3", "rounds", "mp_solver", "replicas", "message_loss", "process_noise"),
     costs=_distributed_costs))
 register(EstimatorEntry(
     name="fg-batch", run=_smoother("fg-batch"),

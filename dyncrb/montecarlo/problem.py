@@ -39,6 +39,11 @@ MP_SOLVERS = ("chebyshev", "jacobi", "gbp")  # dyncrb.estimation.distributed.SOL
 _OWN_FIELDS = {"distributed": ("rounds", "mp_solver", "replicas", "message_loss")}
 # settings read only when the scenario's ranging carries clock states: left out otherwise
 _CLOCK_FIELDS = ("clock_prior_sigma_m", "clock_prior_sigma_m_s")
+# settings added later, left out of every fingerprint while they have these defaults (runs
+# made before them resume), and read by these estimators only
+_OMITTED_AT_DEFAULT = {"process_noise": "congruence", "relinearise_s": None}
+_LATER_OWN = {"process_noise": ("distributed",), "relinearise_s": ("ekf-joint",)}
+PROCESS_NOISE_RULES = ("congruence", "factors")  # dyncrb.estimation.distributed
 # entropy tag of the outage pattern's stream, distinct from every trial's SeedSequence(seed, (k,))
 _OUTAGE_TAG = 0x6F757467
 
@@ -78,6 +83,13 @@ class MonteCarloConfig:
         solver rounds per epoch (1 ... 1000), the solver (``chebyshev``, ``jacobi``, ``gbp``),
         error replicas (8 ... 4096) and the probability that a solver message is lost
         ([0, 1)).
+    process_noise : {"congruence", "factors"}
+        ``distributed`` only: how its information forgets with ``q_m2_s3 > 0``
+        (:class:`~dyncrb.estimation.distributed.DistributedFilter`).
+    relinearise_s : float or None
+        ``ekf-joint`` only, with ``q_m2_s3 = 0``: re-run the filter over every earlier range,
+        linearised along its current estimate, at ``relinearise_s * 2^j`` after the first
+        epoch [s] (:class:`~dyncrb.estimation.ekf.JointEKF`; None: never).
     clock_prior_sigma_m, clock_prior_sigma_m_s : float
         With clock states (the scenario's ``[measurement] ranging`` other than
         ``"synchronised"``): standard deviations of the initial clock offset and drift in
@@ -104,6 +116,8 @@ class MonteCarloConfig:
     mp_solver: str = "chebyshev"
     replicas: int = 128
     message_loss: float = 0.0
+    process_noise: str = "congruence"
+    relinearise_s: float | None = None
     clock_prior_sigma_m: float = 3e5
     clock_prior_sigma_m_s: float = 10.0
     t_converged_s: float = 1000.0
@@ -132,6 +146,12 @@ class MonteCarloConfig:
         check_int("replicas", self.replicas, low=8, high=4096)
         check_range("message_loss", self.message_loss, low=0.0, high=1.0,
                     high_inclusive=False)
+        if self.process_noise not in PROCESS_NOISE_RULES:
+            raise ParameterError(f"process_noise = {self.process_noise!r} is not one of "
+                                 f"{', '.join(PROCESS_NOISE_RULES)}")
+        if self.relinearise_s is not None:
+            check_range("relinearise_s", self.relinearise_s, low=0.0, low_inclusive=False,
+                        unit="s")
         check_range("clock_prior_sigma_m", self.clock_prior_sigma_m, low=0.0,
                     low_inclusive=False, high=1e9, unit="m")
         check_range("clock_prior_sigma_m_s", self.clock_prior_sigma_m_s, low=0.0,
@@ -167,8 +187,11 @@ class MonteCarloConfig:
         if self.clocked:
             mine |= set(_CLOCK_FIELDS)
         own |= set(_CLOCK_FIELDS)
+        mine |= {f for f, ests in _LATER_OWN.items() if self.estimator in ests}
+        own |= set(_LATER_OWN)
         d = {k: v for k, v in asdict(self).items()
-             if k != "scenario" and (k not in own or k in mine)}
+             if k != "scenario" and (k not in own or k in mine)
+             and not (k in _OMITTED_AT_DEFAULT and v == _OMITTED_AT_DEFAULT[k])}
         d["scenario"] = self.scenario.to_dict()
         if self.estimator == "ekf-local" and self.neighbours == "consistent":
             # the algorithm behind the name changed (restart by fusion, 10-epoch windows):

@@ -109,8 +109,10 @@ noise: the predicted information never exceeds the exact one, every factor stays
 semi-definite (so ``Y <= 2 D`` still holds for the Chebyshev spectrum), the sparsity of the
 links is kept exactly, and it is exact when a satellite's factors are proportional.  Each end
 of a link holds its factor (both see the same ranges, linearised at the same point) and needs
-the other end's share total: one number per direction and epoch.  The unsolved residual of a
-satellite follows its diagonal block, ``r_i <- Y'_ii Y_ii^-1 r_i``.
+the other end's share total: one number per direction and epoch.  Each factor carries its
+own residual exactly, ``r_F <- (I + F~ Q_F)^-1 T^-T r_F`` (:func:`forget_factors`; local),
+both ends of a link keeping their view of the link factor's residual at the other's position
+they know: the filter converges to the factors' fused estimate ``Y^-1 sum eta_F``.
 
 Measured with exact solves on Walker 12 x 10 at q = 1e-6 (the actual error covariance of each
 rule, ``studies/distributed_process_noise.py``): RMSE / joint PCRB over t >= 1000 s **1.35**
@@ -118,10 +120,12 @@ with the factors, against **2.27** with the congruence ``Y <- S^T Y S`` (the def
 ``process_noise="congruence"``: ``S = blockdiag(S_i)``, ``S_i^T P_i^-1 S_i = (P_i + Q)^-1``
 from the satellite's replica covariance; every marginal grows by ``Q`` but every correlation
 is kept, so the relative positions, which the ranges measure, never lose what the process
-noise takes from them).  But with 10 solver rounds per epoch the factor rule is far worse
-(Walker, 20 trials: 182 times the joint PCRB over t >= 1000 s, position ANEES 0.91, against
-2.35 with the congruence): the solver does not keep up with the system it leaves, so the
-congruence stays the default until that is understood.  Relinearisation needs ``Q = 0``.
+noise takes from them).  With exact solves the fused estimate is 1.49.  But with 10 solver
+rounds per epoch the factor rule is worse (Walker, 20 trials: 52 times the joint PCRB over
+t >= 1000 s, 1.58 late in the orbit, against 2.35 with the congruence): the weakest modes of
+the information it leaves are below the Chebyshev interval and take thousands of seconds to
+solve from a kilometre prior, so the congruence stays the default.  Relinearisation needs
+``Q = 0``.
 
 Rounds and bytes
 ----------------

@@ -70,10 +70,13 @@ def main() -> None:
     (args.out / "clock_modes.json").write_text(json.dumps(out, indent=1), encoding="utf-8")
     print("| mode | per-satellite PCRB | joint PCRB (first planes) | s |")
     print("|---|---|---|---|")
+    def fmt(v: float | None) -> str:
+        return "singular" if v is None else f"{v:.4g}"
+
     for mode, r in rows.items():
-        print(f"| `{mode}` | {r['per_satellite_pcrb_m']:.4g} / "
-              f"{r['per_satellite_pcrb_m_anchorless']:.4g} | {r['joint_pcrb_m']:.4g} / "
-              f"{r['joint_pcrb_m_anchorless']:.4g} | {r['s']:.0f} |")
+        print(f"| `{mode}` | {fmt(r['per_satellite_pcrb_m'])} / "
+              f"{fmt(r['per_satellite_pcrb_m_anchorless'])} | {fmt(r['joint_pcrb_m'])} / "
+              f"{fmt(r['joint_pcrb_m_anchorless'])} | {r['s']:.0f} |")
 
 
 if __name__ == "__main__":

@@ -152,6 +152,10 @@ def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
                    help="distributed, with --q > 0: how the information forgets: congruence "
                    "(default; every marginal grows by Q, correlations kept) or factors (unary "
                    "and link factors, each forgotten with its share of Q; docs/distributed.md)")
+    p.add_argument("--relinearise-ratio", type=float, default=2.0, metavar="R",
+                   help="distributed with --q 0: relinearise at 250 s x R^j after the first "
+                   "epoch (default 2, the doubling; sqrt(2) for the slower full constellation, "
+                   "docs/distributed.md)")
     p.add_argument("--relinearise-s", type=float, default=None, metavar="S",
                    help="ekf-joint with --q 0: re-run the filter over every earlier range, "
                    "linearised along its current estimate, at S x 2^j seconds after the first "
@@ -640,7 +644,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         outage_probability=args.outages, window_epochs=args.window_epochs,
         rounds=args.rounds, mp_solver=args.mp_solver, replicas=args.replicas,
         message_loss=args.message_loss, process_noise=args.process_noise,
-        relinearise_s=args.relinearise_s, clock_prior_sigma_m=args.clock_prior_sigma_m,
+        relinearise_s=args.relinearise_s, relinearise_ratio=args.relinearise_ratio,
+        clock_prior_sigma_m=args.clock_prior_sigma_m,
         clock_prior_sigma_m_s=args.clock_prior_sigma_m_s,
         t_converged_s=(args.t_converged_s if args.t_converged_s is not None
                        else min(1000.0, 0.5 * float(sc.t_s[-1]))), t_nees_s=args.t_nees_s)

@@ -301,7 +301,8 @@ def test_later_options_enter_the_fingerprint_only_where_read_and_set(case, tmp_p
     sc = case[0]
     kw = {"scenario": sc, "t_converged_s": 300.0}
     for est, field, value in (("ekf-joint", "relinearise_s", 250.0),
-                              ("distributed", "process_noise", "factors")):
+                              ("distributed", "process_noise", "factors"),
+                              ("distributed", "relinearise_ratio", 2.0**0.5)):
         base = MonteCarloConfig(estimator=est, **kw)
         assert field not in base.describe()
         assert MonteCarloConfig(estimator=est, **{field: value}, **kw).describe()[field] == value

@@ -257,6 +257,9 @@ def test_schedule_and_message_sizes():
     assert relinearisation_epochs(t, 250.0) == [25, 50, 100, 200, 400]
     assert relinearisation_epochs(t, None) == []
     assert relinearisation_epochs(t, 250.0, 1e-6) == []
+    # a denser schedule: 250 * sqrt(2)^j s (the first epoch at or after each)
+    assert relinearisation_epochs(t, 250.0, 0.0, 2.0**0.5) == [25, 36, 50, 71, 100, 142, 200,
+                                                                283, 400, 566]
     cheb = bytes_per_link_epoch(10, "chebyshev", 128)
     # each direction: the range exchange (estimate and the exchange step's move) and 10 rounds
     # of 6 x 129 float64
@@ -290,6 +293,7 @@ def test_the_light_solver_list_is_the_filters():
     ({"rounds": 0}, "rounds = 0"),
     ({"solver": "cg"}, "solver = 'cg' is not one of chebyshev, jacobi, gbp"),
     ({"replicas": 4}, "replicas = 4"),
+    ({"relinearise_ratio": 1.0}, "relinearise_ratio = 1"),
     ({"message_loss": 1.0}, "message_loss = 1"),
 ])
 def test_bad_settings_are_refused(scenario_path, kw, expected):

@@ -290,9 +290,9 @@ def _add_station_information(diag: FloatArray, r: FloatArray, sat: np.ndarray,
     _add_blocks(r, sat, wA[:, :, None] * inn[:, None, :])
 
 
-def relinearisation_epochs(t_s: FloatArray, first_s: float | None, q_m2_s3: float = 0.0
-                           ) -> list[int]:
-    """Indices of the epochs at ``t_s[0] + first_s * 2^j`` (the first epoch at or after each);
+def relinearisation_epochs(t_s: FloatArray, first_s: float | None, q_m2_s3: float = 0.0,
+                           ratio: float = 2.0) -> list[int]:
+    """Indices of the epochs at ``t_s[0] + first_s * ratio^j`` (the first epoch at or after each);
     none for ``first_s = None`` or with process noise (``q_m2_s3 > 0``: the states are not
     functions of the current ones, so there is no batch problem to relinearise).
 
@@ -306,6 +306,8 @@ def relinearisation_epochs(t_s: FloatArray, first_s: float | None, q_m2_s3: floa
     q_m2_s3 : float, default 0.0
         White-acceleration intensity of the filter's process noise [m^2/s^3]; ``> 0`` gives
         no relinearisation.
+    ratio : float, default 2.0
+        Growth of the relinearisation times (> 1; the function does not check it).
 
     Returns
     -------
@@ -317,12 +319,15 @@ def relinearisation_epochs(t_s: FloatArray, first_s: float | None, q_m2_s3: floa
     if first_s is None or q_m2_s3 > 0 or t.size < 2:
         return []
     out: list[int] = []
-    ts = check_range("first_s", first_s, low=0.0, low_inclusive=False, unit="s")
-    while t[0] + ts <= t[-1]:
-        k = int(np.searchsorted(t, t[0] + ts))
+    first = check_range("first_s", first_s, low=0.0, low_inclusive=False, unit="s")
+    j = 0
+    # the times first * ratio^j, each with a relative allowance for its rounding (so that
+    # 250 * sqrt(2)^2 is the epoch at 500 s)
+    while t[0] + (ts := first * ratio**j) * (1.0 - 1e-12) <= t[-1]:
+        k = int(np.searchsorted(t, t[0] + ts * (1.0 - 1e-12)))
         if k not in out:
             out.append(k)
-        ts *= 2.0
+        j += 1
     return out
 
 
@@ -450,6 +455,8 @@ class DistributedFilter:
     relinearise_s : float or None
         First relinearisation time after the first epoch [s]; then at every doubling of it
         (``Q = 0`` only; None: never).
+    relinearise_ratio : float
+        Growth of the relinearisation times, in (1, 100] (default 2: the doubling).
     second_order : bool
         Second-order range terms.
     rtol : float
@@ -468,7 +475,7 @@ class DistributedFilter:
                  cheb_low: float = 3e-4, cycle: int = 10, omega: float = 0.7,
                  loading: float = 0.3,
                  relinearise_s: float | None = DEFAULT_RELINEARISE_S,
-                 second_order: bool = True, rtol: float = 1e-11,
+                 relinearise_ratio: float = 2.0, second_order: bool = True, rtol: float = 1e-11,
                  exchange_step: bool = True, process_noise: str = "congruence") -> None:
         if solver not in SOLVERS:
             raise ParameterError(f"solver = {solver!r} is not one of {', '.join(SOLVERS)}")
@@ -492,6 +499,8 @@ class DistributedFilter:
         self.relinearise_s = (None if relinearise_s is None else
                               check_range("relinearise_s", relinearise_s, low=0.0,
                                           low_inclusive=False, unit="s"))
+        self.relinearise_ratio = check_range("relinearise_ratio", relinearise_ratio, low=1.0,
+                                             high=100.0, low_inclusive=False)
         self.second_order = bool(second_order)
         self.rtol = rtol
         self.exchange_step = bool(exchange_step) and solver in EXCHANGE_STEP_SOLVERS
@@ -511,8 +520,9 @@ class DistributedFilter:
                 f"message_loss {self.p_loss:g})")
 
     def relinearisation_epochs(self) -> list[int]:
-        """Epoch indices at which the filter relinearises (``relinearise_s * 2^j``)."""
-        return relinearisation_epochs(self.model.t_s, self.relinearise_s, self.q)
+        """Epoch indices at which the filter relinearises (``relinearise_s * ratio^j``)."""
+        return relinearisation_epochs(self.model.t_s, self.relinearise_s, self.q,
+                                      self.relinearise_ratio)
 
     def bytes_per_link_epoch(self) -> dict[str, int]:
         """Bytes per active link and epoch, both directions (float64)."""

@@ -452,6 +452,7 @@ def _distributed_filter(pb: Problem) -> Any:
     return DistributedFilter(pb.model, q_m2_s3=cfg.q_m2_s3, rounds=cfg.rounds,
                              solver=cfg.mp_solver, replicas=cfg.replicas,
                              message_loss=cfg.message_loss, process_noise=cfg.process_noise,
+                             relinearise_ratio=cfg.relinearise_ratio,
                              rtol=cfg.scenario.propagation.rtol)
 
 
@@ -476,7 +477,7 @@ def _distributed_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
             "solver": cfg.mp_solver, "replicas": cfg.replicas,
             "message_loss": cfg.message_loss, "process_noise": cfg.process_noise,
             "relinearisation_epochs": relinearisation_epochs(
-                cfg.scenario.t_s, DEFAULT_RELINEARISE_S, cfg.q_m2_s3),
+                cfg.scenario.t_s, DEFAULT_RELINEARISE_S, cfg.q_m2_s3, cfg.relinearise_ratio),
             "bytes_per_link_epoch": bytes_per_link_epoch(
                 cfg.rounds, cfg.mp_solver, cfg.replicas, cfg.message_loss,
                 shares=cfg.q_m2_s3 > 0 and cfg.process_noise == "factors")}
@@ -538,7 +539,8 @@ register(EstimatorEntry(
     help="distributed information filter: message passing over the links, replica "
     "covariances (see --rounds, --mp-solver, --replicas, --message-loss, --process-noise)",
     bound="joint", reported_bounds=("joint", "per_satellite"),
-    options=("q_m2_s3", "rounds", "mp_solver", "replicas", "message_loss", "process_noise"),
+    options=("q_m2_s3", "rounds", "mp_solver", "replicas", "message_loss", "process_noise",
+             "relinearise_ratio"),
     costs=_distributed_costs))
 register(EstimatorEntry(
     name="fg-batch", run=_smoother("fg-batch"),

@@ -41,8 +41,10 @@ _OWN_FIELDS = {"distributed": ("rounds", "mp_solver", "replicas", "message_loss"
 _CLOCK_FIELDS = ("clock_prior_sigma_m", "clock_prior_sigma_m_s")
 # settings added later, left out of every fingerprint while they have these defaults (runs
 # made before them resume), and read by these estimators only
-_OMITTED_AT_DEFAULT = {"process_noise": "congruence", "relinearise_s": None}
-_LATER_OWN = {"process_noise": ("distributed",), "relinearise_s": ("ekf-joint",)}
+_OMITTED_AT_DEFAULT = {"process_noise": "congruence", "relinearise_s": None,
+                       "relinearise_ratio": 2.0}
+_LATER_OWN = {"process_noise": ("distributed",), "relinearise_s": ("ekf-joint",),
+              "relinearise_ratio": ("distributed",)}
 PROCESS_NOISE_RULES = ("congruence", "factors")  # dyncrb.estimation.distributed
 # entropy tag of the outage pattern's stream, distinct from every trial's SeedSequence(seed, (k,))
 _OUTAGE_TAG = 0x6F757467
@@ -86,6 +88,9 @@ class MonteCarloConfig:
     process_noise : {"congruence", "factors"}
         ``distributed`` only: how its information forgets with ``q_m2_s3 > 0``
         (:class:`~dyncrb.estimation.distributed.DistributedFilter`).
+    relinearise_ratio : float
+        ``distributed`` only: its relinearisations (``q_m2_s3 = 0``) at ``250 s *
+        ratio^j`` after the first epoch, in (1, 100] (default 2).
     relinearise_s : float or None
         ``ekf-joint`` only, with ``q_m2_s3 = 0``: re-run the filter over every earlier range,
         linearised along its current estimate, at ``relinearise_s * 2^j`` after the first
@@ -118,6 +123,7 @@ class MonteCarloConfig:
     message_loss: float = 0.0
     process_noise: str = "congruence"
     relinearise_s: float | None = None
+    relinearise_ratio: float = 2.0
     clock_prior_sigma_m: float = 3e5
     clock_prior_sigma_m_s: float = 10.0
     t_converged_s: float = 1000.0
@@ -149,6 +155,8 @@ class MonteCarloConfig:
         if self.process_noise not in PROCESS_NOISE_RULES:
             raise ParameterError(f"process_noise = {self.process_noise!r} is not one of "
                                  f"{', '.join(PROCESS_NOISE_RULES)}")
+        check_range("relinearise_ratio", self.relinearise_ratio, low=1.0, high=100.0,
+                    low_inclusive=False)
         if self.relinearise_s is not None:
             check_range("relinearise_s", self.relinearise_s, low=0.0, low_inclusive=False,
                         unit="s")

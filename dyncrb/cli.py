@@ -106,7 +106,12 @@ def _load_scenario_only(args: argparse.Namespace) -> object:
 
 def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
     from dyncrb.montecarlo.estimators import REGISTRY
-    from dyncrb.montecarlo.problem import MP_SOLVERS, NEIGHBOURS, PROCESS_NOISE_RULES
+    from dyncrb.montecarlo.problem import (
+        MP_SOLVERS,
+        NEIGHBOURS,
+        PROCESS_NOISE_RULES,
+        RELINEARISATIONS,
+    )
 
     p.add_argument("--estimator", choices=tuple(REGISTRY), required=True,
                    help="; ".join(f"{name}: {e.help}" for name, e in REGISTRY.items()))
@@ -153,9 +158,15 @@ def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
                    "(default; every marginal grows by Q, correlations kept) or factors (unary "
                    "and link factors, each forgotten with its share of Q; docs/distributed.md)")
     p.add_argument("--relinearise-ratio", type=float, default=2.0, metavar="R",
-                   help="distributed with --q 0: relinearise at 250 s x R^j after the first "
-                   "epoch (default 2, the doubling; sqrt(2) for the slower full constellation, "
-                   "docs/distributed.md)")
+                   help="distributed: relinearise at 250 s x R^j after the first epoch "
+                   "(default 2, the doubling; sqrt(2) for the slower full constellation, "
+                   "docs/distributed.md; with --q > 0 only --relinearisation carried)")
+    p.add_argument("--relinearisation", choices=RELINEARISATIONS, default=None,
+                   help="distributed: how it relinearises: rebuild (the Q = 0 Gauss-Newton "
+                   "rebuild; the default without clock states, none with --q > 0) or carried "
+                   "(rows and offsets corrected along the estimate propagated back, carried by "
+                   "the filter's own transformations: with process noise too; the default "
+                   "with clock states; docs/distributed.md)")
     p.add_argument("--relinearise-s", type=float, default=None, metavar="S",
                    help="ekf-joint with --q 0: re-run the filter over every earlier range, "
                    "linearised along its current estimate, at S x 2^j seconds after the first "
@@ -645,6 +656,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         rounds=args.rounds, mp_solver=args.mp_solver, replicas=args.replicas,
         message_loss=args.message_loss, process_noise=args.process_noise,
         relinearise_s=args.relinearise_s, relinearise_ratio=args.relinearise_ratio,
+        relinearisation=args.relinearisation,
         clock_prior_sigma_m=args.clock_prior_sigma_m,
         clock_prior_sigma_m_s=args.clock_prior_sigma_m_s,
         t_converged_s=(args.t_converged_s if args.t_converged_s is not None

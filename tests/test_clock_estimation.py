@@ -8,7 +8,7 @@ import pytest
 
 from dyncrb._validation import ParameterError
 from dyncrb.clocks import clock_preset
-from dyncrb.measurement.clock import ClockRangeModel
+from dyncrb.measurement.clock import ClockMeasurements, ClockRangeModel
 
 
 @pytest.fixture(scope="module")
@@ -320,3 +320,176 @@ def test_later_options_enter_the_fingerprint_only_where_read_and_set(case, tmp_p
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert "relinearise_s = 0" in err[0]
+
+
+def _clock_case(case, prior_m=100.0, clock_m=300.0, seed=4):
+    """Truth with clocks on their mean, 8-state prior and initial estimates of one draw."""
+    _sc, model, traj = case
+    n = model.n_sats
+    rng = np.random.default_rng(seed)
+    truth = _linear_clock_truth(traj, rng)
+    P8 = np.diag([prior_m**2] * 3 + [(prior_m / 1000.0) ** 2] * 3 + [clock_m**2, 0.1**2])
+    x8 = truth[0] + rng.standard_normal((n, 8)) * np.sqrt(np.diag(P8))
+    return model, traj, truth, P8, x8
+
+
+def test_distributed_two_way_with_clocks_is_the_filter_without(case):
+    # clock-free rows: the clocks never couple to the orbits, so the distributed filter's
+    # orbit estimates and replica covariances are those of the 6-state filter (the same
+    # draws), through the relinearisations of the offsets too
+    from dyncrb.estimation.distributed import DistributedFilter
+
+    model, traj, truth, P8, x8 = _clock_case(case, prior_m=1000.0)
+    meas = model.simulate(traj.r_m, rng_isl=np.random.default_rng(1),
+                          rng_gs=np.random.default_rng(2))
+    cmeas = ClockRangeModel(model, "two_way").simulate(
+        traj.r_m, truth[..., 6], rng_isl=np.random.default_rng(1),
+        rng_gs=np.random.default_rng(2))
+    kw = {"replicas": 16, "relinearise_s": 100.0, "relinearisation": "carried"}
+    ref = DistributedFilter(model, **kw).run(x8[:, :6], P8[:6, :6], meas,
+                                             truth=truth[..., :6],
+                                             rng=np.random.default_rng(0))
+    f = DistributedFilter(model, clock=clock_preset("tcxo"), ranging="two_way", **kw)
+    assert f.relinearisation_epochs() == [5, 10, 20]
+    got = f.run(x8, P8, cmeas, truth=truth, rng=np.random.default_rng(0))
+    err = np.sqrt(ref.pos_err2.mean())
+    assert err > 10.0  # from a 1 km prior: a filter far from converged, not a trivial case
+    np.testing.assert_allclose(got.x, ref.x, rtol=0, atol=1e-6 * err)
+    np.testing.assert_allclose(got.trace_pos, ref.trace_pos, rtol=1e-6)
+    # messages of 8 numbers per state instead of 6
+    assert 3 * f.bytes_per_link_epoch()["total"] == 4 * DistributedFilter(
+        model, replicas=16).bytes_per_link_epoch()["total"]
+
+
+@pytest.mark.parametrize("mode", ["one_way", "dual_one_way", "one_way_alternating"])
+def test_distributed_with_clocks_and_many_rounds_is_the_clock_ekf(case, mode):
+    # a clock so quiet that its process noise is nothing (the congruence is then the
+    # identity): with enough exact rounds the distributed filter is the centralised EKF
+    # with clock states, in every ranging mode (the rows' clock signs and families)
+    from dyncrb.clocks import ClockModel
+    from dyncrb.estimation.distributed import DistributedFilter
+    from dyncrb.estimation.ekf import ClockJointEKF
+
+    model, traj, truth, P8, x8 = _clock_case(case, prior_m=10.0, clock_m=10.0)
+    model = model.subset(epochs=np.arange(10))
+    truth = truth[:10]
+    quiet = ClockModel("quiet", h0=1e-40, h_m2=0.0)
+    cm = ClockRangeModel(model, mode)
+    meas = cm.simulate(traj.r_m[:10], truth[..., 6], rng_isl=np.random.default_rng(1),
+                       rng_gs=np.random.default_rng(2))
+    ekf = ClockJointEKF(model, quiet, mode).run(x8, P8, meas, truth=truth)
+    # (GBP converges more slowly with the alternating directions: 300 rounds leave 7 mm,
+    # 1000 rounds 1 um; the others are exact to 1e-9 m from 100 rounds: measured)
+    rec = DistributedFilter(model, clock=quiet, ranging=mode, solver="gbp", loading=0.0,
+                            rounds=1000, replicas=16, second_order=False,
+                            relinearise_s=None).run(x8, P8, meas, truth=truth,
+                                                    rng=np.random.default_rng(0))
+    err = np.sqrt(ekf.pos_err2.mean())
+    diff = np.abs(rec.x[..., :3] - ekf.x[..., :3]).max()
+    assert diff < 1e-3 * err
+    # and the clocks matter: the same ranges read as two-way give another estimate
+    two = DistributedFilter(model, clock=quiet, ranging="two_way", solver="gbp", loading=0.0,
+                            rounds=300, replicas=16, second_order=False,
+                            relinearise_s=None).run(
+        x8, P8, ClockMeasurements(meas.isl_m[:1], meas.gs_m[:1]), truth=truth,
+        rng=np.random.default_rng(0))
+    assert np.abs(two.x[..., :3] - ekf.x[..., :3]).max() > 100 * diff
+
+
+def test_distributed_carried_relinearisation_along_the_truth_changes_nothing(case):
+    # noise-free one-way ranges and a filter started at the truth (clocks on their mean):
+    # every range was linearised on the truth, so correcting the offsets along the estimate
+    # propagated back changes nothing (measured: 4e-9 of the filter's sigma, the
+    # integrators), through the tcxo's process-noise congruences
+    from dyncrb.estimation.distributed import DistributedFilter
+
+    model, traj, truth, P8, _x8 = _clock_case(case, prior_m=1000.0, clock_m=3e5)
+    cm = ClockRangeModel(model, "one_way")
+    meas = cm.true_measurements(traj.r_m, truth[..., 6])
+    kw = {"clock": clock_preset("tcxo"), "ranging": "one_way", "replicas": 64,
+          "second_order": False}
+    plain = DistributedFilter(model, relinearise_s=None, **kw).run(
+        truth[0], P8, meas, truth=truth, rng=np.random.default_rng(0))
+    f = DistributedFilter(model, relinearise_s=150.0, **kw)
+    assert f.relinearisation == "carried"
+    relin = f.run(truth[0], P8, meas, truth=truth, rng=np.random.default_rng(0))
+    d = np.linalg.norm(relin.x[..., :3] - plain.x[..., :3], axis=-1)
+    assert (d / np.sqrt(plain.trace_pos)).max() < 1e-6
+    # (the replicas follow the STMs at the estimates: 1e-7 measured)
+    np.testing.assert_allclose(relin.trace_pos, plain.trace_pos, rtol=1e-6)
+
+
+def test_distributed_carried_relinearisation_is_the_rebuild_at_q0(case):
+    # Q = 0, no clocks, from a 1 km prior, at 240 s: the corrections carried by the filter's
+    # own transformations (rows, offsets, weights along the estimate propagated back) give
+    # the information and the implied estimates x + Y^-1 r of the Gauss-Newton rebuild,
+    # estimate and replicas (measured: 0.25 % and 0.9 % of what the relinearisation changes,
+    # the information to 1.6e-5 of its change; correcting the offsets alone left 79 % of the
+    # estimate's, without the new weights 11 %; what is left is the transport by the STMs
+    # along the estimates of the time, which the rebuild takes along the new trajectory)
+    import copy
+
+    from dyncrb.estimation.distributed import DistributedFilter, _State
+
+    model, traj, _truth, P8, x8 = _clock_case(case, prior_m=1000.0)
+    meas = model.simulate(traj.r_m, rng_isl=np.random.default_rng(1),
+                          rng_gs=np.random.default_rng(2))
+    f = DistributedFilter(model, replicas=16, relinearise_s=100.0, relinearisation="carried")
+    P6 = np.broadcast_to(P8[:6, :6], (model.n_sats, 6, 6)).copy()
+    st = _State(f, x8[:, :6], P6, np.random.default_rng(0))
+    k = 12
+    for m in range(k):
+        if m:
+            f._predict(st, float(model.t_s[m] - model.t_s[m - 1]), m)
+        f._update(st, m, meas)
+        f._solve(st, f.edges.active(model.link_active[m]))
+    f._predict(st, float(model.t_s[k] - model.t_s[k - 1]), k)
+    f._hear(st, st.pending + st.pending_hi)  # every move taken in: r is y - Y x
+    st.pending[:] = st.pending_hi[:] = 0.0
+
+    def implied(s):
+        # x + Y^-1 r, estimate and replicas: where exact solves would put them
+        n, d, C = s.r.shape
+        dx = np.linalg.solve(s.Y.dense(), s.r.reshape(n * d, C)).reshape(n, d, C)
+        return np.concatenate([s.x[:, :, None], s.e], axis=2) + dx
+
+    old, a, b = copy.deepcopy(st), copy.deepcopy(st), copy.deepcopy(st)
+    f._relinearise_direct(a, k, meas)
+    f._relinearise_carried(b, k, meas)
+    xa, xb, xo = (implied(s) for s in (a, b, old))
+    for col, tol in ((slice(0, 1), 0.01), (slice(1, None), 0.03)):  # estimate, replicas
+        change = np.linalg.norm(xo[:, :3, col] - xa[:, :3, col])
+        assert change > 0
+        assert np.linalg.norm(xb[:, :3, col] - xa[:, :3, col]) < tol * change
+    scale = np.abs(a.Y.diag).max()
+    assert np.abs(b.Y.diag - a.Y.diag).max() < 1e-3 * scale
+    assert np.abs(b.Y.off - a.Y.off).max() < 1e-3 * scale
+    assert np.abs(b.Y.diag - a.Y.diag).max() < 1e-3 * np.abs(old.Y.diag - a.Y.diag).max()
+
+
+def test_distributed_dual_one_way_keeps_orbits_and_clocks_apart(case):
+    # the two directions of a dual one-way link: their sum is the clock-free range, their
+    # difference the clock difference, so the information has no orbit-clock blocks, and the
+    # congruence (tcxo noise) must not create them from the replicas' sample correlations;
+    # one-way ranging couples them
+    from dyncrb.estimation.distributed import DistributedFilter, _State
+
+    model, traj, truth, P8, x8 = _clock_case(case, prior_m=100.0)
+    for mode, apart in (("dual_one_way", True), ("two_way", True), ("one_way", False),
+                        ("one_way_alternating", False)):
+        cm = ClockRangeModel(model, mode)
+        meas = cm.simulate(traj.r_m, truth[..., 6], rng_isl=np.random.default_rng(1),
+                           rng_gs=np.random.default_rng(2))
+        f = DistributedFilter(model, clock=clock_preset("tcxo"), ranging=mode, replicas=16)
+        assert f.decoupled == apart
+        st = _State(f, x8, np.broadcast_to(P8, (model.n_sats, 8, 8)).copy(),
+                    np.random.default_rng(0))
+        for m in range(6):
+            if m:
+                f._predict(st, float(model.t_s[m] - model.t_s[m - 1]), m)
+            f._update(st, m, meas)
+            f._solve(st, f.edges.active(model.link_active[m]))
+        cross = max(np.abs(st.Y.diag[:, :6, 6:]).max(), np.abs(st.Y.off[:, :6, 6:]).max(),
+                    np.abs(st.Y.off[:, 6:, :6]).max())
+        scale = np.abs(st.Y.diag[:, :3, :3]).max()
+        assert (cross < 1e-12 * scale) == apart

@@ -11,6 +11,7 @@ from dyncrb.bounds.pcrb import white_acceleration_q
 from dyncrb.cli import main
 from dyncrb.estimation.distributed import (
     PROCESS_NOISE_RULES,
+    RELINEARISATIONS,
     SOLVERS,
     DistributedFilter,
     _State,
@@ -22,6 +23,7 @@ from dyncrb.montecarlo import MonteCarloConfig, build_problem
 from dyncrb.montecarlo.estimators import EstimatorDiverged
 from dyncrb.montecarlo.problem import MP_SOLVERS, trial_truth_and_measurements
 from dyncrb.montecarlo.problem import PROCESS_NOISE_RULES as problem_rules
+from dyncrb.montecarlo.problem import RELINEARISATIONS as problem_relins
 from dyncrb.scenario import load_scenario
 
 _PROBLEMS: dict = {}
@@ -287,6 +289,7 @@ def test_the_light_solver_list_is_the_filters():
     # montecarlo.problem cannot import the estimator (filterpy), so it keeps its own copy
     assert MP_SOLVERS == SOLVERS
     assert problem_rules == PROCESS_NOISE_RULES
+    assert problem_relins == RELINEARISATIONS
 
 
 @pytest.mark.parametrize(("kw", "expected"), [
@@ -295,6 +298,9 @@ def test_the_light_solver_list_is_the_filters():
     ({"replicas": 4}, "replicas = 4"),
     ({"relinearise_ratio": 1.0}, "relinearise_ratio = 1"),
     ({"message_loss": 1.0}, "message_loss = 1"),
+    ({"relinearisation": "batch"}, "relinearisation = 'batch' is not one of rebuild, carried"),
+    ({"process_noise": "factors", "q_m2_s3": 1e-6, "relinearisation": "carried"},
+     "relinearisation = 'carried' does not take process_noise = 'factors'"),
 ])
 def test_bad_settings_are_refused(scenario_path, kw, expected):
     pb, *_ = _problem(scenario_path)

@@ -175,3 +175,34 @@ def test_every_estimator_reports_its_communication(name, scenario):
             # consistent: estimate and covariance (6 + 21) each way every 10 epochs
             expected = {"naive": 96, "reff": 192, "consistent": 2 * 27 * 8 / 10, "truth": 0}
             assert b["total"] == pytest.approx(expected[nb])
+
+
+CLOCK_CASES = [(name, nb) for name, entry in REGISTRY.items() if entry.clocks
+               for nb in (entry.clock_neighbours or ("consistent",))]
+
+
+@pytest.mark.parametrize(("name", "nb"), CLOCK_CASES, ids=[f"{e}-{nb}" for e, nb in CLOCK_CASES])
+def test_clocked_estimators_record_orbit_states_reproducibly(scenario, name, nb):
+    # with clock states (one-way ranging, a quartz clock) every estimator that takes them
+    # records the orbit states only, the same for the same seed
+    sc = scenario.with_ranging("one_way", "tcxo")
+    cfg = MonteCarloConfig(scenario=sc, estimator=name, neighbours=nb, trials=2, seed=5,
+                           t_converged_s=100.0, prior_sigma_m=100.0, prior_sigma_m_s=0.1,
+                           clock_prior_sigma_m=300.0, clock_prior_sigma_m_s=0.1)
+    pb = build_problem(cfg)
+    a, b = _record(pb, 1), _record(pb, 1)
+    n_t, n = pb.model.n_times, pb.model.n_sats
+    assert a.x.shape == (n_t, n, 6)
+    assert a.trace_pos.shape == (n_t, n)
+    assert np.isfinite(a.x).all()
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.nees_pos, b.nees_pos)
+
+
+def test_estimators_without_clock_states_refuse_them_in_one_line(scenario):
+    sc = scenario.with_ranging("one_way", "tcxo")
+    for name, entry in REGISTRY.items():
+        if not entry.clocks:
+            with pytest.raises(ParameterError, match=f"estimator = '{name}' does not take "
+                               "clock states"):
+                MonteCarloConfig(scenario=sc, estimator=name, trials=2)

@@ -62,8 +62,8 @@ Solvers (``solver``)
     filter diverges; with it GBP is stable and slower than Chebyshev (measured, see
     ``docs/distributed.md``).
 
-Relinearisation (``Q = 0``)
----------------------------
+Relinearisation
+---------------
 A Q = 0 information filter never forgets: ranges linearised while the estimates were still
 kilometres off keep their linearisation error for ever, and the local solvers' early lag keeps
 the estimates off for longer than the centralised filter's.  Measured on Walker 12 x 10, this
@@ -74,6 +74,32 @@ along its current estimate and its copies of its neighbours' propagated back to 
 epoch: one Gauss-Newton step of the batch problem at the current estimate (no messages beyond
 the range exchange).  The two-body + J2 flow is time-reversible, so the backward flow is the
 forward one from ``(r, -v)``.
+
+The same relinearisation carried (``relinearisation="carried"``; the default with clock
+states) takes process noise and clock states, where there is no batch problem to rebuild:
+each satellite keeps how its ranges entered (rows, offsets, weights) and how each step
+carried its residuals (``T = Phi^-1 S``), and corrects the rows, offsets and weights along
+its current estimate propagated back, each correction carried to now by the same ``T``
+(:meth:`DistributedFilter._relinearise_carried`).  At ``Q = 0`` it is the rebuild to 0.25 %
+of what the relinearisation changes (test); on Walker 12 x 10 (one trial, q = 0) both give
+RMSE 1.20-1.21 m over t >= 1000 s against 2.02 m without relinearisation.  Correcting the
+offsets alone is not enough (79 % of the change left: the rows matter in the weak modes).
+
+Clock states
+------------
+With a clock model and a ranging mode (:mod:`dyncrb.measurement.clock`) every satellite's
+state is ``[r, v, c dt, c ddt/dt]`` (8): the clocks follow the two-state model
+(:func:`~dyncrb.estimation.ekf.propagate_clock_step`), a range's row has the clock signs of
+its family on the two ends' clocks (one family, or two for dual one-way), and stations'
+clocks are known.  The clocks' process noise is never zero, so the congruence (below) runs
+at every step, and the relinearisation is the carried one.  Without clock terms in the rows
+(``two_way``), and with dual one-way ranging, whose two directions' clock terms cancel in
+the information (their sum is the clock-free range, their difference the clock difference),
+the information keeps orbits and clocks apart, and the congruence takes the replicas'
+orbit-clock correlations as zero (they are zero; their samples are not): with two-way
+ranging the orbits are exactly those of the filter without clocks (test).  The filter keeps the correlations between a satellite's clock and its neighbours'
+clocks and positions that one-way ranges need (which the consistent neighbourhood filter's
+covariance intersection discards).
 
 Error covariance by replicas
 ----------------------------
@@ -124,8 +150,10 @@ noise takes from them).  With exact solves the fused estimate is 1.49.  But with
 rounds per epoch the factor rule is worse (Walker, 20 trials: 52 times the joint PCRB over
 t >= 1000 s, 1.58 late in the orbit, against 2.35 with the congruence): the weakest modes of
 the information it leaves are below the Chebyshev interval and take thousands of seconds to
-solve from a kilometre prior, so the congruence stays the default.  Relinearisation needs
-``Q = 0``.
+solve from a kilometre prior, so the congruence stays the default.  The rebuild needs
+``Q = 0``; the carried relinearisation takes ``Q > 0`` with the congruence (at q = 1e-6 on
+Walker 12 x 10 it does not help: RMSE 30.8 m over t >= 1000 s against 29.3 m without, one
+trial; there the congruence, not the linearisation, is the loss).
 
 Rounds and bytes
 ----------------
@@ -134,7 +162,8 @@ numbers, and the move of the exchange step), then ``rounds`` solver rounds of ``
 numbers (GBP: plus a 21-number precision).  :meth:`DistributedFilter.bytes_per_link_epoch`
 counts them (float64, both directions).
 
-Units: metres, seconds; states ``[r, v]`` in the propagation frame.
+Units: metres, seconds; states ``[r, v]`` (with clocks ``[r, v, c dt, c ddt/dt]``) in the
+propagation frame.
 
 References: Saad (2003), *Iterative methods for sparse linear systems*, ch. 12; Weiss &
 Freeman (2001) and Bickson (2008) for GBP; Murai et al. (2022), "Robot Web"; Thrun et al.
@@ -145,15 +174,22 @@ of error realisations.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from dyncrb._typing import FloatArray
 from dyncrb._validation import ParameterError, check_int, check_range
-from dyncrb.bounds.pcrb import white_acceleration_q
-from dyncrb.estimation.ekf import propagate_step
+from dyncrb.clocks import ClockModel
+from dyncrb.estimation.ekf import (
+    check_clock_run_inputs,
+    propagate_clock_step,
+    propagate_step,
+    state_process_noise,
+)
 from dyncrb.estimation.message_passing import BlockSparse, DirectedEdges, GaussianBP
-from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
+from dyncrb.measurement.clock import ClockRangeModel, families_at
+from dyncrb.measurement.model import RangeModel, range_geometry
 from dyncrb.montecarlo.estimators import (
     EstimatorDiverged,
     FilterRecord,
@@ -162,6 +198,7 @@ from dyncrb.montecarlo.estimators import (
 )
 
 SOLVERS = ("chebyshev", "jacobi", "gbp")
+RELINEARISATIONS = ("rebuild", "carried")
 PROCESS_NOISE_RULES = ("congruence", "factors")
 # the synchronised solvers, whose range exchange carries a step (GBP moves after its rounds)
 EXCHANGE_STEP_SOLVERS = ("chebyshev", "jacobi")
@@ -181,9 +218,22 @@ def _add_blocks(target: FloatArray, idx: np.ndarray, blocks: FloatArray) -> None
         np.add.at(target, idx, blocks)
 
 
-def _pad(u: FloatArray) -> FloatArray:
-    """Range Jacobian rows ``[u^T, 0]`` (m, 6) of lines of sight ``u`` (m, 3)."""
-    return np.concatenate([u, np.zeros_like(u)], axis=-1)
+def _pad(u: FloatArray, d: int = 6, clock_sign: float = 0.0) -> FloatArray:
+    """Range Jacobian rows (m, d) of lines of sight ``u`` (m, 3): ``[u^T, 0]``, and with clock
+    states (``d = 8``, ``[r, v, c dt, c ddt/dt]``) ``[u^T, 0, s, 0]``, ``s = clock_sign``."""
+    out = np.concatenate([u, np.zeros_like(u)] + ([np.zeros((u.shape[0], d - 6))]
+                                                  if d > 6 else []), axis=-1)
+    if d > 6:
+        out[:, 6] = clock_sign
+    return out
+
+
+def _sqrt_psd(Q: FloatArray) -> FloatArray:
+    """A square root ``L L^T = Q`` of a positive semi-definite process noise (d, d), singular
+    ones too (the orbit's block is zero at q = 0; a clock without random-walk frequency noise
+    has a rank-one block): ``V diag(sqrt(lambda))`` of its eigendecomposition."""
+    lam, V = np.linalg.eigh(0.5 * (Q + Q.T))
+    return V * np.sqrt(np.maximum(lam, 0.0))[None, :]
 
 
 def _forget(F: FloatArray, Qf: FloatArray, r: FloatArray | None = None
@@ -194,6 +244,26 @@ def _forget(F: FloatArray, Qf: FloatArray, r: FloatArray | None = None
     Minv = np.linalg.inv(np.eye(F.shape[-1]) + Qf @ F)
     out = F @ Minv
     return 0.5 * (out + _t(out)), (None if r is None else _t(Minv) @ r)
+
+
+class _Linearisation:
+    """How the ranges of one epoch entered the information (for
+    :meth:`DistributedFilter._relinearise_carried`): the row families ``(w_f, s_0, s_1,
+    s_station)``; for the links (in the order of the epoch's active links) and the stations
+    (in the model's order) the lines of sight ``u`` (m, 3) of the rows, the offsets in effect
+    ``c`` (m,) [m] (the position part: ``h + b - u^T (r_a - r_b)``) and per family the
+    weights ``w`` (m,) [1/m^2]."""
+
+    __slots__ = ("families", "gs_c", "gs_u", "gs_w", "link_c", "link_u", "link_w")
+
+    def __init__(self, families: tuple[tuple[float, float, float, float], ...]) -> None:
+        self.families = families
+        self.link_u: FloatArray | None = None
+        self.link_c: FloatArray | None = None
+        self.link_w: list[FloatArray] = []
+        self.gs_u: FloatArray | None = None
+        self.gs_c: FloatArray | None = None
+        self.gs_w: list[FloatArray] = []
 
 
 def forget_factors(U: FloatArray, F: FloatArray, links: np.ndarray, Pi: FloatArray,
@@ -355,7 +425,7 @@ def steps_per_epoch(rounds: int, solver: str, exchange_step: bool = True) -> int
 
 def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
                          message_loss: float = 0.0, exchange_step: bool = True,
-                         shares: bool = False) -> dict[str, int]:
+                         shares: bool = False, state_dim: int = 6) -> dict[str, int]:
     """Bytes per active link and epoch, both directions, float64: the range exchange (each
     end's estimate and replicas, and the moves it delivers) and the solver rounds;
     ``estimate_only_total`` is what the same messages would cost without the replicas.  On
@@ -363,13 +433,13 @@ def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
     included, carries the sender's last two moves and its step count (the synchroniser of
     :meth:`DistributedFilter._solve_synchronised`); without losses one move.
 
-    With ``C = 1 + replicas`` columns a range exchange sends ``6 C`` numbers each way for the
-    estimate, plus the moves it delivers: ``6 C`` for the exchange step (Chebyshev, Jacobi,
-    lossless), ``12 C + 1`` on lossy links (the last two moves and the step count: the moves
-    of lost solver messages, and the exchange step's), ``6 C`` for GBP (its move after the
-    rounds); a Chebyshev or Jacobi round ``6 C`` (lossy: ``12 C + 1``) and a GBP round
-    ``21 + 6 C`` (the symmetric 6 x 6 precision message and the information columns); 8 bytes
-    each.
+    With ``C = 1 + replicas`` columns and ``d`` states per satellite (6, or 8 with clock
+    states) a range exchange sends ``d C`` numbers each way for the estimate, plus the moves
+    it delivers: ``d C`` for the exchange step (Chebyshev, Jacobi, lossless), ``2 d C + 1`` on
+    lossy links (the last two moves and the step count: the moves of lost solver messages,
+    and the exchange step's), ``d C`` for GBP (its move after the rounds); a Chebyshev or
+    Jacobi round ``d C`` (lossy: ``2 d C + 1``) and a GBP round ``d (d + 1) / 2 + d C`` (the
+    symmetric precision message and the information columns); 8 bytes each.
 
     Parameters
     ----------
@@ -388,6 +458,8 @@ def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
     shares : bool, default False
         Whether the range exchange carries the sender's share total of the factor-wise
         process noise (``process_noise="factors"`` with ``Q > 0``): one number each way.
+    state_dim : int, default 6
+        States per satellite: 6, or 8 with clock states.
 
     Returns
     -------
@@ -406,17 +478,18 @@ def bytes_per_link_epoch(rounds: int, solver: str, replicas: int,
     check_int("rounds", rounds, low=0)
     check_int("replicas", replicas, low=0)
     check_range("message_loss", message_loss, low=0.0, high=1.0, high_inclusive=False)
+    d = check_int("state_dim", state_dim, low=6, high=8)
     moves = 2 if (message_loss > 0 and solver != "gbp") else 1
 
     def per(C: int) -> dict[str, int]:
-        msg = (21 + 6 * C) if solver == "gbp" else (6 * C * moves + (moves - 1))
+        msg = (d * (d + 1) // 2 + d * C) if solver == "gbp" else (d * C * moves + (moves - 1))
         if solver == "gbp":
-            carried = 6 * C
+            carried = d * C
         elif moves == 2:
             carried = msg
         else:
-            carried = 6 * C if exchange_step else 0
-        out = {"range_exchange": 2 * (6 * C + carried + int(shares)) * _BYTES,
+            carried = d * C if exchange_step else 0
+        out = {"range_exchange": 2 * (d * C + carried + int(shares)) * _BYTES,
                "solver": 2 * rounds * msg * _BYTES}
         out["total"] = out["range_exchange"] + out["solver"]
         return out
@@ -453,8 +526,8 @@ class DistributedFilter:
     loading : float
         GBP diagonal loading (>= 0).
     relinearise_s : float or None
-        First relinearisation time after the first epoch [s]; then at every doubling of it
-        (``Q = 0`` only; None: never).
+        First relinearisation time after the first epoch [s]; then at ``relinearise_s *
+        relinearise_ratio^j`` (the rebuild: ``Q = 0`` only; None: never).
     relinearise_ratio : float
         Growth of the relinearisation times, in (1, 100] (default 2: the doubling).
     second_order : bool
@@ -467,6 +540,17 @@ class DistributedFilter:
     process_noise : {"congruence", "factors"}
         How the information forgets with ``Q > 0`` (module docstring; default the congruence:
         the factors are better with exact solves, but 10 rounds do not solve their system).
+    clock : ClockModel, optional
+        Every satellite's oscillator (:mod:`dyncrb.clocks`): the states become ``[r, v, c dt,
+        c ddt/dt]`` (8 per satellite; module docstring, Clock states).  With ``ranging``.
+    ranging : str, optional
+        The ranging mode of the measurements (:mod:`dyncrb.measurement.clock`), with
+        ``clock``.
+    relinearisation : {"rebuild", "carried"}, optional
+        How it relinearises (module docstring): the ``Q = 0`` Gauss-Newton ``"rebuild"``
+        (the default without clock states; none with ``Q > 0``) or the corrections
+        ``"carried"`` by the filter's own transformations (the default with clock states;
+        with process noise too, not with ``process_noise="factors"``).
     """
 
     def __init__(self, model: RangeModel, *, q_m2_s3: float = 0.0,
@@ -476,7 +560,9 @@ class DistributedFilter:
                  loading: float = 0.3,
                  relinearise_s: float | None = DEFAULT_RELINEARISE_S,
                  relinearise_ratio: float = 2.0, second_order: bool = True, rtol: float = 1e-11,
-                 exchange_step: bool = True, process_noise: str = "congruence") -> None:
+                 exchange_step: bool = True, process_noise: str = "congruence",
+                 clock: ClockModel | None = None, ranging: str | None = None,
+                 relinearisation: str | None = None) -> None:
         if solver not in SOLVERS:
             raise ParameterError(f"solver = {solver!r} is not one of {', '.join(SOLVERS)}")
         if process_noise not in PROCESS_NOISE_RULES:
@@ -505,7 +591,32 @@ class DistributedFilter:
         self.rtol = rtol
         self.exchange_step = bool(exchange_step) and solver in EXCHANGE_STEP_SOLVERS
         self.edges = DirectedEdges.of(model.links, model.n_sats)
+        if (clock is None) != (ranging is None):
+            raise ParameterError("clock and ranging go together: give both for clock states, "
+                                 "neither without")
+        self.clock = clock
+        self.ranging = None if ranging is None else ClockRangeModel(model, ranging)
+        self.d = 6 if clock is None else 8  # states per satellite
+        # whether the information keeps orbits and clocks apart: every family's clock terms
+        # cancel in the sum over families (two-way: none; dual one-way: the two directions)
+        self.decoupled = self.ranging is not None and all(
+            abs(sum(f[0] * f[c] for f in self.ranging.families)) < 1e-15 for c in (1, 2, 3))
+        if clock is not None and process_noise == "factors":
+            raise ParameterError("process_noise = 'factors' does not take clock states; use "
+                                 "'congruence'")
         self.factors = self.q > 0 and process_noise == "factors"
+        if relinearisation is None:
+            relinearisation = "rebuild" if clock is None else "carried"
+        if relinearisation not in RELINEARISATIONS:
+            raise ParameterError(f"relinearisation = {relinearisation!r} is not one of "
+                                 f"{', '.join(RELINEARISATIONS)}")
+        if relinearisation == "rebuild" and clock is not None:
+            raise ParameterError("relinearisation = 'rebuild' does not take clock states (it "
+                                 "solves the Q = 0 batch problem); use 'carried'")
+        if relinearisation == "carried" and self.factors:
+            raise ParameterError("relinearisation = 'carried' does not take process_noise = "
+                                 "'factors'")
+        self.relinearisation = relinearisation
 
     def _check_diverged(self, x: FloatArray, radius0: FloatArray, k: int) -> None:
         """Raise :class:`EstimatorDiverged` when an estimate's orbit radius changed by half."""
@@ -520,14 +631,19 @@ class DistributedFilter:
                 f"message_loss {self.p_loss:g})")
 
     def relinearisation_epochs(self) -> list[int]:
-        """Epoch indices at which the filter relinearises (``relinearise_s * ratio^j``)."""
-        return relinearisation_epochs(self.model.t_s, self.relinearise_s, self.q,
+        """Epoch indices at which the filter relinearises (``relinearise_s * ratio^j``; with
+        process noise too where the corrections are carried, module docstring)."""
+        if self.factors:
+            return []
+        return relinearisation_epochs(self.model.t_s, self.relinearise_s,
+                                      0.0 if self.relinearisation == "carried" else self.q,
                                       self.relinearise_ratio)
 
     def bytes_per_link_epoch(self) -> dict[str, int]:
         """Bytes per active link and epoch, both directions (float64)."""
         return bytes_per_link_epoch(self.rounds, self.solver, self.M, self.p_loss,
-                                    self.exchange_step, shares=self.factors)
+                                    self.exchange_step, shares=self.factors,
+                                    state_dim=self.d)
 
     @property
     def steps_per_epoch(self) -> int:
@@ -536,8 +652,13 @@ class DistributedFilter:
 
     # --- the filter -------------------------------------------------------------------------
 
-    def _predict(self, st: _State, dt: float) -> None:
-        x, Phi = propagate_step(st.x, dt, rtol=self.rtol)
+    def _predict(self, st: _State, dt: float, k: int) -> None:
+        """Predict to epoch ``k`` over ``dt`` [s]: estimates, replicas, information,
+        residuals and pending moves by the STMs, then the process noise (module docstring)."""
+        if self.clock is None:
+            x, Phi = propagate_step(st.x, dt, rtol=self.rtol)
+        else:
+            x, Phi = propagate_clock_step(st.x, dt, self.clock, rtol=self.rtol)
         Pi = np.linalg.inv(Phi)
         st.x = x
         st.e = Phi @ st.e
@@ -551,23 +672,33 @@ class DistributedFilter:
         st.step = Phi @ st.step
         if st.bp is not None:
             st.bp.transform(Pi)
-        if self.q:
-            Q = white_acceleration_q(dt, self.q)
+        Q = state_process_noise(dt, self.q, self.clock)
+        T = Pi
+        if Q is not None:
             if self.factors:
                 self._forget_factors(st, Pi, Q)
             else:
-                self._process_noise(st, Q)
-            w = np.linalg.cholesky(Q) @ st.rng.standard_normal((x.shape[0], 6, self.M))
-            st.e += w  # the truth's kick: not a move of any estimate, so nothing pending
+                T = Pi @ self._process_noise(st, Q)
+            # the truth's kick: not a move of any estimate, so nothing pending
+            Lq = np.linalg.cholesky(Q) if self.clock is None else _sqrt_psd(Q)
+            st.e += Lq @ st.rng.standard_normal((x.shape[0], self.d, self.M))
+        if st.T_hist is not None:
+            st.T_hist[k] = T  # how this step carried the residuals: r <- T^T r
 
-    def _process_noise(self, st: _State, Q: FloatArray) -> None:
+    def _process_noise(self, st: _State, Q: FloatArray) -> FloatArray:
         """``Y <- S^T Y S`` with ``S = blockdiag(S_i)`` chosen from the satellites' own
         error covariances ``P_i`` (their replicas): ``S_i^T P_i^-1 S_i = (P_i + Q)^-1``, so
         each marginal grows by exactly ``Q`` and the correlations between satellites are
-        kept (module docstring); the residuals follow, ``r <- S^T r``."""
+        kept (module docstring); the residuals follow, ``r <- S^T r``.  Returns ``S``
+        (n, d, d)."""
         Y = st.Y
         a, b = self.edges.links[:, 0], self.edges.links[:, 1]
         P = st.covariances()
+        if self.decoupled:
+            # the information keeps orbits and clocks apart (two-way, dual one-way): so must
+            # the congruence, whatever the replicas' sample correlations between them
+            P[:, :6, 6:] = 0.0
+            P[:, 6:, :6] = 0.0
         L = np.linalg.cholesky(P)
         Ln = np.linalg.cholesky(P + Q)
         S = L @ np.linalg.inv(Ln)  # S^T P^-1 S = Ln^-T L^T L^-T L^-1 L Ln^-1 = (P + Q)^-1
@@ -575,6 +706,7 @@ class DistributedFilter:
         Y.diag = 0.5 * (Y.diag + _t(Y.diag))
         Y.off = _t(S[a]) @ Y.off @ S[b]
         st.r = _t(S) @ st.r
+        return S
 
     def _forget_factors(self, st: _State, Pi: FloatArray, Q: FloatArray) -> None:
         """Propagate the unary and link factors by the STM inverses ``Pi`` and forget each on
@@ -598,7 +730,7 @@ class DistributedFilter:
         st.r = st.Ru + g.gather(st.R[:, :6])
 
     def _hear(self, st: _State, heard: FloatArray) -> None:
-        """Receivers take in their senders' moves ``heard`` (2E, 6, 1 + M; zero where none):
+        """Receivers take in their senders' moves ``heard`` (2E, d, 1 + M; zero where none):
         into their residuals by the link blocks, and (factors) into their views of the link
         factors' residuals."""
         st.r -= self.edges.gather(st.Y.edge_blocks() @ heard)
@@ -613,38 +745,83 @@ class DistributedFilter:
         self._hear(st, np.where(dmask[:, None, None], st.pending, 0.0))
         st.pending[dmask] = 0.0
 
-    def _update(self, st: _State, k: int, meas: Measurements) -> None:
-        s = self.model
+    def _range_terms(self, k: int, x: FloatArray, e: FloatArray, meas: Any,
+                     noise: np.random.Generator
+                     ) -> tuple[list[tuple[Any, ...]], list[tuple[Any, ...]], _Linearisation]:
+        """The ranges of epoch ``k`` linearised at the estimates ``x`` (n, d) with the
+        replicas ``e`` (n, d, M): per row family of the ranging mode (one without clock
+        states) the links' ``(act, i, j, A, B, w, inn)`` (rows ``A`` on ``i`` and ``-B`` on
+        ``j``, (m, d); weights ``w`` [1/m^2]; innovations ``inn`` (m, 1 + M) [m]) and the
+        stations' ``(sat, A, w, inn)``, and the epoch's :class:`_Linearisation`.  The
+        replicas' range noise comes from ``noise``: the links family after family, then the
+        stations."""
+        s, d = self.model, self.d
         act, gs_sat, gs_pos = s.epoch(k)
-        noise = st.range_noise(k)
-        Y = st.Y
+        sl = slice(int(s.gs_offsets[k]), int(s.gs_offsets[k + 1]))
+        if self.ranging is None:
+            fams: tuple[tuple[float, float, float, float], ...] = ((1.0, 0.0, 0.0, 0.0),)
+            z_isl, z_gs = meas.isl_m[None, k, act], meas.gs_m[None, sl]
+        else:
+            fams = families_at(self.ranging.ranging, k)
+            z_isl, z_gs = meas.isl_m[:, k, act], meas.gs_m[:, sl]
+        links: list[tuple[Any, ...]] = []
+        stations: list[tuple[Any, ...]] = []
+        lin = _Linearisation(fams)
         if act.size:
             i, j = s.links[act, 0], s.links[act, 1]
-            h, u = range_geometry(st.x[i, :3], st.x[j, :3])
-            w, inn = self._innovations(u, h, st.e[i, :3] - st.e[j, :3],
-                                       meas.isl_m[k, act], s.sigma_m, noise)
-            A = _pad(u)
+            h, u = range_geometry(x[i, :3], x[j, :3])
+            de = e[i, :3] - e[j, :3]
+            so = self._second_order(u, h, de)
+            lin.link_u = u
+            lin.link_c = h + so[0] - np.einsum("ma,ma->m", u, x[i, :3] - x[j, :3])
+            for f, (wf, s0, s1, _sg) in enumerate(fams):
+                hc = dc = None
+                if d > 6 and (s0 or s1):  # the clock terms s0 c dt_i + s1 c dt_j
+                    hc, dc = s0 * x[i, 6] + s1 * x[j, 6], s0 * e[i, 6] + s1 * e[j, 6]
+                w, inn = self._innovations(u, h, de, z_isl[f], s.sigma_m / np.sqrt(wf), noise,
+                                           hc, dc, so)
+                links.append((act, i, j, _pad(u, d, s0), _pad(u, d, -s1), w, inn))
+                lin.link_w.append(w)
+        if gs_sat.size:
+            h, u = range_geometry(x[gs_sat, :3], gs_pos)
+            so = self._second_order(u, h, e[gs_sat, :3])
+            lin.gs_u = u
+            lin.gs_c = h + so[0] - np.einsum("ma,ma->m", u, x[gs_sat, :3])
+            for f, (wf, _s0, _s1, sg) in enumerate(fams):
+                hc = dc = None
+                if d > 6 and sg:
+                    hc, dc = sg * x[gs_sat, 6], sg * e[gs_sat, 6]
+                w, inn = self._innovations(u, h, e[gs_sat, :3], z_gs[f],
+                                           s.sigma_gs_m / np.sqrt(wf), noise, hc, dc, so)
+                stations.append((gs_sat, _pad(u, d, sg), w, inn))
+                lin.gs_w.append(w)
+        return links, stations, lin
+
+    def _update(self, st: _State, k: int, meas: Any) -> None:
+        Y = st.Y
+        links, stations, lin = self._range_terms(k, st.x, st.e, meas, st.range_noise(k))
+        if st.lin is not None:
+            st.lin[k] = lin
+        if links:
+            act = links[0][0]
             off_old = Y.off[act].copy()
-            _add_link_information(Y.diag, Y.off, st.r, act, i, j, A, A, w, inn)
+            for act, i, j, A, B, w, inn in links:
+                _add_link_information(Y.diag, Y.off, st.r, act, i, j, A, B, w, inn)
             # moves not yet taken in were made against the old link blocks: a receiver
             # subtracts them with the new ones when they arrive, so it adds their change now
             d_off = np.zeros_like(Y.off)
             d_off[act] = Y.off[act] - off_old
             held = st.pending + st.pending_hi
             st.r += self.edges.gather(np.concatenate([_t(d_off), d_off]) @ held)
-            if self.factors:
+            if self.factors:  # no clock states: one family
+                _act, _i, _j, A, _B, w, inn = links[0]
                 self._add_link_factors(st, act, w[:, None, None] * A[:, :, None] * A[:, None, :],
                                        w[:, None, None] * A[:, :, None] * inn[:, None, :], held)
-        if gs_sat.size:
-            h, u = range_geometry(st.x[gs_sat, :3], gs_pos)
-            w, inn = self._innovations(u, h, st.e[gs_sat, :3],
-                                       meas.gs_m[s.gs_offsets[k]:s.gs_offsets[k + 1]],
-                                       s.sigma_gs_m, noise)
-            A = _pad(u)
-            _add_station_information(Y.diag, st.r, gs_sat, A, w, inn)
+        for sat, A, w, inn in stations:
+            _add_station_information(Y.diag, st.r, sat, A, w, inn)
             if self.factors:
-                _add_blocks(st.U, gs_sat, w[:, None, None] * A[:, :, None] * A[:, None, :])
-                _add_blocks(st.Ru, gs_sat, w[:, None, None] * A[:, :, None] * inn[:, None, :])
+                _add_blocks(st.U, sat, w[:, None, None] * A[:, :, None] * A[:, None, :])
+                _add_blocks(st.Ru, sat, w[:, None, None] * A[:, :, None] * inn[:, None, :])
         Y.diag = 0.5 * (Y.diag + _t(Y.diag))
 
     def _add_link_factors(self, st: _State, act: np.ndarray, G: FloatArray, hv: FloatArray,
@@ -664,18 +841,25 @@ class DistributedFilter:
         st.Fd = _receiver_first(st.F)
 
     def _innovations(self, u: FloatArray, h: FloatArray, de: FloatArray, z: FloatArray,
-                     sigma: float, noise: np.random.Generator
+                     sigma: float, noise: np.random.Generator, hc: FloatArray | None = None,
+                     dc: FloatArray | None = None,
+                     so: tuple[FloatArray, FloatArray] | None = None
                      ) -> tuple[FloatArray, FloatArray]:
         """Weights (m,) [1/m^2] and innovations (m, 1 + M) [m] of ranges ``z`` predicted as
         ``h`` along ``u``, whose line-of-sight errors have the replicas ``de`` (m, 3, M): the
-        estimate's ``z - h - bias`` and the replicas' ``sd xi - u^T de`` (``xi`` from
-        ``noise``), ``sd^2 = sigma^2 + extra`` with the second-order terms."""
-        bias, extra = self._second_order(u, h, de)
+        estimate's ``z - h - hc - bias`` and the replicas' ``sd xi - u^T de - dc`` (``xi``
+        from ``noise``), ``sd^2 = sigma^2 + extra`` with the second-order terms; ``hc`` (m,)
+        and ``dc`` (m, M) are the rows' clock terms of the estimate and the replicas (none
+        without clocks); ``so`` the second-order terms if already computed."""
+        bias, extra = self._second_order(u, h, de) if so is None else so
         sd = np.sqrt(sigma**2 + extra)
         inn = np.empty((h.size, 1 + self.M))
         inn[:, 0] = z - h - bias
         inn[:, 1:] = (sd[:, None] * noise.standard_normal((h.size, self.M))
                       - np.einsum("ma,mas->ms", u, de))
+        if hc is not None and dc is not None:
+            inn[:, 0] -= hc
+            inn[:, 1:] -= dc
         return 1.0 / sd**2, inn
 
     def _second_order(self, u: FloatArray, h: FloatArray, de: FloatArray
@@ -691,7 +875,155 @@ class DistributedFilter:
         P_d = de @ _t(de) / self.M
         return range_second_order(u, h, P_d)
 
-    def _relinearise(self, st: _State, k: int, meas: Measurements) -> None:
+    def _relinearise(self, st: _State, k: int, meas: Any) -> None:
+        """Relinearise at epoch ``k`` (:attr:`relinearisation`): ``"rebuild"``
+        (:meth:`_relinearise_direct`) or ``"carried"`` (:meth:`_relinearise_carried`)."""
+        if self.relinearisation == "rebuild":
+            self._relinearise_direct(st, k, meas)
+        else:
+            self._relinearise_carried(st, k, meas)
+
+    def _relinearise_carried(self, st: _State, k: int, meas: Any) -> None:
+        """Relinearise every range before epoch ``k`` along the current estimates propagated
+        back, each correction carried to epoch ``k`` as the filter carried the range.
+
+        A range taken at epoch ``m`` entered the information as the pseudo-measurement
+        ``z - c = H x`` with the row ``H`` (line of sight ``u``) and the offset ``c = h + b -
+        u^T (r_a - r_b)`` (``b`` its second-order term) of the estimates of the time,
+        kilometres off in the first minutes.  Along the current estimates propagated back
+        (``x_bar_m``: orbits by the reversed flow, clocks along their mean) it is
+        ``z - h(x_bar_m) - b_bar = H_bar (x - x_bar_m)``.  The filter's information and
+        residual at its current estimate change by the difference of the two, carried to
+        epoch ``k`` by the transformations that carried the range (``Y <- T^T Y T``,
+        ``r <- T^T r``, ``T = Phi^-1 S`` of every step, kept): ``T^T (H_bar^T W_bar H_bar -
+        H^T W H) T`` and ``T^T (H_bar^T W_bar (z - h(x_bar) - b_bar) - H^T W (z - c -
+        H x_bar))``, and for the replicas ``T^T (H_bar^T W_bar (sd_bar xi - H_bar e_bar) -
+        H^T W (sd xi - H e_bar))``
+        with their errors ``e_bar_m`` along the same flow (orbits by its STMs, exact at
+        ``q = 0``; clocks along their mean, the process-noise kicks left out, which the
+        rows' change of about 1e-3 makes millimetres) and the range noise ``xi`` regenerated
+        from the epoch's stream; the weights ``W`` are those of the new second-order terms.
+        With ``Q = 0`` this is the Gauss-Newton rebuild of :meth:`_relinearise_direct` (test);
+        it needs no batch problem, so it takes process noise and clock states.  Moves pending over the links are taken in later
+        with the new link blocks, so their change enters now (as in :meth:`_update`);
+        the estimates, the replicas and the solver's polynomial stay.  Each satellite has what
+        it needs: its ranges' rows, weights and offsets, its own ``T``, and its copies of its
+        neighbours' estimates propagated back.
+        """
+        from dyncrb.propagation.j2 import propagate_back
+
+        s, g, M = self.model, self.edges, self.M
+        assert st.lin is not None
+        assert st.T_hist is not None
+        n, d = st.x.shape[0], self.d
+        t = s.t_s[:k + 1]
+        ref, cum = propagate_back(st.x[:, :6], t, rtol=self.rtol)
+        pos = ref[..., :3]
+        tau = t[-1] - t
+        a, b = g.links[:, 0], g.links[:, 1]
+        dd = np.zeros((n, d, d))
+        do = np.zeros((g.n_links, d, d))
+        dr = np.zeros((n, d, 1 + M))
+        for m in range(k):
+            lin = st.lin[m]
+            if lin is not None:
+                em = np.empty((n, d, M))  # the replicas' errors at epoch m
+                em[:, :6] = cum[m] @ st.e[:, :6]
+                xc = None
+                if d > 6:
+                    em[:, 6] = st.e[:, 6] - tau[m] * st.e[:, 7]
+                    em[:, 7] = st.e[:, 7]
+                    xc = st.x[:, 6] - tau[m] * st.x[:, 7]
+                self._carry_epoch(m, lin, pos[m], em, xc, meas, st.range_noise(m), dd, do, dr)
+            T = st.T_hist[m + 1]
+            dd = _t(T) @ dd @ T
+            do = _t(T[a]) @ do @ T[b]
+            dr = _t(T) @ dr
+        held = st.pending + st.pending_hi
+        st.r += dr + g.gather(np.concatenate([_t(do), do]) @ held)
+        st.Y.diag = st.Y.diag + 0.5 * (dd + _t(dd))
+        st.Y.off = st.Y.off + do
+        st.n_relinearised += 1
+
+    def _carry_epoch(self, m: int, lin: _Linearisation, pos: FloatArray, em: FloatArray,
+                     xc: FloatArray | None, meas: Any, noise: np.random.Generator,
+                     dd: FloatArray, do: FloatArray, dr: FloatArray) -> None:
+        """The corrections of epoch ``m``'s ranges (:meth:`_relinearise_carried`) at the
+        positions ``pos`` (n, 3) with the replicas' errors ``em`` (n, d, M) and clock offsets
+        ``xc`` (n,) along the flow, added to ``dd``, ``do``, ``dr``; ``lin`` takes the new
+        rows and offsets.  ``noise`` regenerates the replicas' range noise in the order of
+        :meth:`_range_terms`."""
+        s, d, M = self.model, self.d, self.M
+        act, sat, gs_pos = s.epoch(m)
+        sl = slice(int(s.gs_offsets[m]), int(s.gs_offsets[m + 1]))
+        if self.ranging is None:
+            z_isl, z_gs = meas.isl_m[None, m, act], meas.gs_m[None, sl]
+        else:
+            z_isl, z_gs = meas.isl_m[:, m, act], meas.gs_m[:, sl]
+
+        def clock_terms(idx_a: np.ndarray, sa: float, idx_b: np.ndarray | None, sb: float
+                        ) -> tuple[FloatArray | float, FloatArray | float]:
+            if xc is None or not (sa or sb):
+                return 0.0, 0.0
+            hc, dc = sa * xc[idx_a], sa * em[idx_a, 6]
+            if idx_b is not None:
+                hc, dc = hc + sb * xc[idx_b], dc + sb * em[idx_b, 6]
+            return hc, dc
+
+        def innovations(z: FloatArray, pred: FloatArray, los: FloatArray, sd: FloatArray,
+                        xi: FloatArray, hc: FloatArray | float, dc: FloatArray | float
+                        ) -> FloatArray:
+            out = np.empty((z.size, 1 + M))
+            out[:, 0] = z - pred - hc
+            out[:, 1:] = sd[:, None] * xi - los - dc
+            return out
+
+        if lin.link_u is not None:
+            i, j = s.links[act, 0], s.links[act, 1]
+            h, u = range_geometry(pos[i], pos[j])
+            de = em[i, :3] - em[j, :3]
+            bias, extra = self._second_order(u, h, de)
+            u_o = lin.link_u
+            old_pred = lin.link_c + np.einsum("ma,ma->m", u_o, pos[i] - pos[j])
+            los_n, los_o = np.einsum("ma,mas->ms", u, de), np.einsum("ma,mas->ms", u_o, de)
+            for f, ((wf, s0, s1, _sg), w) in enumerate(zip(lin.families, lin.link_w,
+                                                           strict=True)):
+                xi = noise.standard_normal((act.size, M))
+                hc, dc = clock_terms(i, s0, j, s1)
+                sd_n = np.sqrt(s.sigma_m**2 / wf + extra)
+                _add_link_information(dd, do, dr, act, i, j, _pad(u, d, s0), _pad(u, d, -s1),
+                                      1.0 / sd_n**2,
+                                      innovations(z_isl[f], h + bias, los_n, sd_n, xi, hc, dc))
+                _add_link_information(dd, do, dr, act, i, j, _pad(u_o, d, s0),
+                                      _pad(u_o, d, -s1), -w,
+                                      innovations(z_isl[f], old_pred, los_o, 1.0 / np.sqrt(w),
+                                                  xi, hc, dc))
+                lin.link_w[f] = 1.0 / sd_n**2
+            lin.link_u = u
+            lin.link_c = h + bias - np.einsum("ma,ma->m", u, pos[i] - pos[j])
+        if lin.gs_u is not None:
+            h, u = range_geometry(pos[sat], gs_pos)
+            bias, extra = self._second_order(u, h, em[sat, :3])
+            u_o = lin.gs_u
+            old_pred = lin.gs_c + np.einsum("ma,ma->m", u_o, pos[sat])
+            los_n = np.einsum("ma,mas->ms", u, em[sat, :3])
+            los_o = np.einsum("ma,mas->ms", u_o, em[sat, :3])
+            for f, ((wf, _s0, _s1, sg), w) in enumerate(zip(lin.families, lin.gs_w,
+                                                            strict=True)):
+                xi = noise.standard_normal((sat.size, M))
+                hc, dc = clock_terms(sat, sg, None, 0.0)
+                sd_n = np.sqrt(s.sigma_gs_m**2 / wf + extra)
+                _add_station_information(dd, dr, sat, _pad(u, d, sg), 1.0 / sd_n**2,
+                                         innovations(z_gs[f], h + bias, los_n, sd_n, xi, hc,
+                                                     dc))
+                _add_station_information(dd, dr, sat, _pad(u_o, d, sg), -w,
+                                         innovations(z_gs[f], old_pred, los_o,
+                                                     1.0 / np.sqrt(w), xi, hc, dc))
+                lin.gs_w[f] = 1.0 / sd_n**2
+            lin.gs_u = u
+            lin.gs_c = h + bias - np.einsum("ma,ma->m", u, pos[sat])
+
+    def _relinearise_direct(self, st: _State, k: int, meas: Any) -> None:
         """Rebuild the information and the residuals (estimate and replicas) from every range
         before epoch ``k`` and the prior, linearised along the current estimates propagated
         back (one Gauss-Newton step of the Q = 0 batch problem at the current estimate).
@@ -742,6 +1074,11 @@ class DistributedFilter:
         st.Y.diag = 0.5 * (diag + _t(diag))
         st.Y.off = off
         st.r = r
+        self._restart_solver(st)
+
+    def _restart_solver(self, st: _State) -> None:
+        """After a relinearisation every residual is exact: nothing is pending, and every
+        satellite restarts its iteration in step."""
         st.pending[:] = 0.0
         st.pending_hi[:] = 0.0
         st.step[:] = 0.0
@@ -752,7 +1089,7 @@ class DistributedFilter:
         st.n_relinearised += 1
 
     def _move(self, st: _State, delta: FloatArray) -> None:
-        """Every satellite moves by its ``delta`` (n, 6, 1 + M): estimate, replicas and its
+        """Every satellite moves by its ``delta`` (n, d, 1 + M): estimate, replicas and its
         own part of the residual (the neighbours' parts travel as pending moves)."""
         st.x = st.x + delta[:, :, 0]
         st.e = st.e + delta[:, :, 1:]
@@ -903,7 +1240,7 @@ class DistributedFilter:
             return dmask
         return dmask & (st.rng_loss.random(dmask.size) >= self.p_loss)
 
-    def run(self, x0: FloatArray, P0: FloatArray, meas: Measurements, *,
+    def run(self, x0: FloatArray, P0: FloatArray, meas: Any, *,
             truth: FloatArray | None = None, rng: np.random.Generator | None = None,
             progress: Callable[[int, int], None] | None = None,
             keep_covariance: bool = False) -> FilterRecord:
@@ -911,13 +1248,15 @@ class DistributedFilter:
 
         Parameters
         ----------
-        x0 : ndarray, shape (n_sats, 6)
-            Initial estimates [m, m/s] at ``t_s[0]``.
-        P0 : ndarray, shape (n_sats, 6, 6) or (6, 6)
+        x0 : ndarray, shape (n_sats, d)
+            Initial estimates [m, m/s] (with clock states also ``c dt`` [m] and
+            ``c ddt/dt`` [m/s]: ``d = 8``) at ``t_s[0]``.
+        P0 : ndarray, shape (n_sats, d, d) or (d, d)
             Their covariance (independent satellites).
-        meas : Measurements
-        truth : ndarray, shape (n_t, n_sats, 6), optional
-            True states, for the error statistics only.
+        meas : Measurements, or ClockMeasurements with clock states
+        truth : ndarray, shape (n_t, n_sats, d), optional
+            True states, for the error statistics only (of the orbit states: the record
+            holds the orbits).
         rng : numpy Generator, optional
             The replicas' and the losses' random stream (default: seeded with 0).
         progress : callable, optional
@@ -926,17 +1265,21 @@ class DistributedFilter:
             Keep the (block-diagonal) replica covariances in :attr:`FilterRecord.cov`.
         """
         s = self.model
-        x, P = check_run_inputs(s, x0, P0, meas, truth)
+        if self.ranging is None:
+            x, P = check_run_inputs(s, x0, P0, meas, truth)
+        else:
+            x, P = check_clock_run_inputs(self.ranging, x0, P0, meas, truth)
         rng = np.random.default_rng(0) if rng is None else rng
         st = _State(self, x, P, rng)
         g = self.edges
         t = s.t_s
         relin = set(self.relinearisation_epochs())
-        rec = Recorder(t, s.n_sats, truth, keep_covariance=keep_covariance)
+        rec = Recorder(t, s.n_sats, None if truth is None else truth[..., :6],
+                       keep_covariance=keep_covariance)
         radius0 = np.linalg.norm(x[:, :3], axis=1)
         for k in range(s.n_times):
             if k:
-                self._predict(st, float(t[k] - t[k - 1]))
+                self._predict(st, float(t[k] - t[k - 1]), k)
             dmask = g.active(s.link_active[k])
             if k and self.exchange_step:
                 self._exchange_step(st, dmask)
@@ -946,31 +1289,42 @@ class DistributedFilter:
             self._update(st, k, meas)
             self._solve(st, dmask)
             self._check_diverged(st.x, radius0, k)
-            rec.record(k, st.x, st.covariances())
+            rec.record(k, st.x[:, :6], st.covariances()[:, :6, :6])
             if progress is not None:
                 progress(k + 1, s.n_times)
         return rec.result(s.n_sats)
 
 
 class _State:
-    """What the satellites hold, stacked: estimates ``x`` (n, 6), replicas ``e`` (n, 6, M),
-    the information ``Y``, residuals ``r`` (n, 6, 1 + M), pending moves per directed edge
-    ``pending`` (2E, 6, 1 + M), the Chebyshev step and the GBP messages."""
+    """What the satellites hold, stacked: estimates ``x`` (n, d), replicas ``e`` (n, d, M),
+    the information ``Y``, residuals ``r`` (n, d, 1 + M), pending moves per directed edge
+    ``pending`` (2E, d, 1 + M), the Chebyshev step and the GBP messages (``d`` = 6, or 8
+    with clock states)."""
 
     def __init__(self, f: DistributedFilter, x: FloatArray, P0: FloatArray,
                  rng: np.random.Generator) -> None:
-        n, M, g = x.shape[0], f.M, f.edges
+        n, M, g, d = x.shape[0], f.M, f.edges, f.d
         # independent streams: replicas' initial errors and process noise, losses, and the
         # replicas' range noise of each epoch (regenerable, for relinearisation)
         self.rng = np.random.default_rng(rng.integers(2**63))
         self.rng_loss = np.random.default_rng(rng.integers(2**63))
         self.noise_key = int(rng.integers(2**63))
+        xi = self.rng.standard_normal((n, 6, M))
+        if d > 6:  # the replicas' initial clock errors, from a stream of their own
+            clock_rng = np.random.default_rng(rng.integers(2**63))
+            xi = np.concatenate([xi, clock_rng.standard_normal((n, d - 6, M))], axis=1)
+        # the offsets' relinearisation: how each epoch's ranges entered, and how each step
+        # carried the residuals (n_times, n, d, d)
+        offsets = f.relinearisation == "carried" and bool(f.relinearisation_epochs())
+        n_t = f.model.n_times
+        self.lin: list[_Linearisation | None] | None = [None] * n_t if offsets else None
+        self.T_hist: FloatArray | None = np.zeros((n_t, n, d, d)) if offsets else None
         self.x = x.copy()
-        self.e = np.linalg.cholesky(P0) @ self.rng.standard_normal((n, 6, M))
+        self.e = np.linalg.cholesky(P0) @ xi  # the orbit part from its own draws only
         self.e0, self.x0, self.P0 = self.e.copy(), x.copy(), P0
-        self.Y = BlockSparse(g, np.linalg.inv(P0), np.zeros((g.n_links, 6, 6)))
-        # the factors of Y (process_noise="factors" with Q > 0): unary (n, 6, 6) and per
-        # link (E, 12, 12), own state first
+        self.Y = BlockSparse(g, np.linalg.inv(P0), np.zeros((g.n_links, d, d)))
+        # the factors of Y (process_noise="factors" with Q > 0, no clock states): unary
+        # (n, 6, 6) and per link (E, 12, 12), own state first
         self.U = np.linalg.inv(P0) if f.factors else np.zeros((0, 6, 6))
         self.F = np.zeros((g.n_links if f.factors else 0, 12, 12))
         # their residuals: the unary ones (n, 6, 1 + M), and per directed edge the receiver's
@@ -980,9 +1334,9 @@ class _State:
         self.Ru = np.zeros((n if f.factors else 0, 6, 1 + M))
         self.R = np.zeros((ne, 12, 1 + M))
         self.Fd = np.zeros((ne, 12, 12))
-        self.r = np.zeros((n, 6, 1 + M))
-        self.pending = np.zeros((2 * g.n_links, 6, 1 + M))
-        self.step = np.zeros((n, 6, 1 + M))  # the Chebyshev iteration's last step
+        self.r = np.zeros((n, d, 1 + M))
+        self.pending = np.zeros((2 * g.n_links, d, 1 + M))
+        self.step = np.zeros((n, d, 1 + M))  # the Chebyshev iteration's last step
         # the synchroniser: per satellite its step count (since the last relinearisation)
         # and its last Chebyshev coefficient; per directed edge the sender steps the
         # receiver has taken in and received, the moves of sender steps known + 2
@@ -990,12 +1344,12 @@ class _State:
         self.steps, self.cheb_rho = np.zeros(n, dtype=int), np.zeros(n)
         self.known = np.zeros(2 * g.n_links, dtype=int)
         self.got = np.zeros(2 * g.n_links, dtype=int)
-        self.pending_hi = np.zeros((2 * g.n_links, 6, 1 + M))
+        self.pending_hi = np.zeros((2 * g.n_links, d, 1 + M))
         self.was_active = np.zeros(2 * g.n_links, dtype=bool)
         self.rounds_stepped: list[np.ndarray] = []  # steps per satellite and epoch
         self.epoch_start_steps: np.ndarray | None = None  # step counts before the exchange
         self.n_relinearised = 0
-        self.bp = GaussianBP(g, 6, 1 + M) if f.solver == "gbp" else None
+        self.bp = GaussianBP(g, d, 1 + M) if f.solver == "gbp" else None
         self.M = M
 
     def range_noise(self, k: int) -> np.random.Generator:
@@ -1003,7 +1357,7 @@ class _State:
         return np.random.default_rng(np.random.SeedSequence(self.noise_key, spawn_key=(k,)))
 
     def covariances(self) -> FloatArray:
-        """Replica covariances (n, 6, 6): ``(1/M) sum_s e_s e_s^T``."""
+        """Replica covariances (n, d, d): ``(1/M) sum_s e_s e_s^T``."""
         P = self.e @ _t(self.e) / self.M
         return 0.5 * (P + _t(P))
 

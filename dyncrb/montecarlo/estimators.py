@@ -453,7 +453,9 @@ def _distributed_filter(pb: Problem) -> Any:
                              solver=cfg.mp_solver, replicas=cfg.replicas,
                              message_loss=cfg.message_loss, process_noise=cfg.process_noise,
                              relinearise_ratio=cfg.relinearise_ratio,
-                             rtol=cfg.scenario.propagation.rtol)
+                             rtol=cfg.scenario.propagation.rtol, clock=pb.clock,
+                             ranging=None if pb.ranging is None else pb.ranging.ranging,
+                             relinearisation=cfg.relinearisation)
 
 
 def _run_distributed(pb: Problem, meas: Measurements, x0: FloatArray, P0: FloatArray,
@@ -471,16 +473,23 @@ def _distributed_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
         steps_per_epoch,
     )
 
-    # the filter's defaults: the range exchange carries a step (chebyshev and jacobi)
-    return {"rounds_per_epoch": cfg.rounds,
-            "steps_per_epoch": steps_per_epoch(cfg.rounds, cfg.mp_solver),
-            "solver": cfg.mp_solver, "replicas": cfg.replicas,
-            "message_loss": cfg.message_loss, "process_noise": cfg.process_noise,
-            "relinearisation_epochs": relinearisation_epochs(
-                cfg.scenario.t_s, DEFAULT_RELINEARISE_S, cfg.q_m2_s3, cfg.relinearise_ratio),
-            "bytes_per_link_epoch": bytes_per_link_epoch(
-                cfg.rounds, cfg.mp_solver, cfg.replicas, cfg.message_loss,
-                shares=cfg.q_m2_s3 > 0 and cfg.process_noise == "factors")}
+    # the filter's defaults: the range exchange carries a step (chebyshev and jacobi); the
+    # carried relinearisation (the default with clock states) takes process noise too
+    relin = cfg.relinearisation or ("carried" if cfg.clocked else "rebuild")
+    factors = cfg.q_m2_s3 > 0 and cfg.process_noise == "factors"
+    q_sched = 0.0 if relin == "carried" else cfg.q_m2_s3
+    out = {"rounds_per_epoch": cfg.rounds,
+           "steps_per_epoch": steps_per_epoch(cfg.rounds, cfg.mp_solver),
+           "solver": cfg.mp_solver, "replicas": cfg.replicas,
+           "message_loss": cfg.message_loss, "process_noise": cfg.process_noise,
+           "relinearisation_epochs": [] if factors else relinearisation_epochs(
+               cfg.scenario.t_s, DEFAULT_RELINEARISE_S, q_sched, cfg.relinearise_ratio),
+           "bytes_per_link_epoch": bytes_per_link_epoch(
+               cfg.rounds, cfg.mp_solver, cfg.replicas, cfg.message_loss,
+               shares=factors, state_dim=8 if cfg.clocked else 6)}
+    if cfg.relinearisation is not None or cfg.clocked:
+        out["relinearisation"] = relin
+    return out
 
 
 _BYTES = 8  # float64 payload
@@ -537,11 +546,12 @@ register(EstimatorEntry(
 register(EstimatorEntry(
     name="distributed", run=_run_distributed,
     help="distributed information filter: message passing over the links, replica "
-    "covariances (see --rounds, --mp-solver, --replicas, --message-loss, --process-noise)",
+    "covariances, also with clock states (see --rounds, --mp-solver, --replicas, "
+    "--message-loss, --process-noise, --relinearisation)",
     bound="joint", reported_bounds=("joint", "per_satellite"),
     options=("q_m2_s3", "rounds", "mp_solver", "replicas", "message_loss", "process_noise",
-             "relinearise_ratio"),
-    costs=_distributed_costs))
+             "relinearise_ratio", "relinearisation"),
+    clocks=True, costs=_distributed_costs))
 register(EstimatorEntry(
     name="fg-batch", run=_smoother("fg-batch"),
     help="gtsam batch factor-graph smoother over the span",

@@ -42,10 +42,11 @@ _CLOCK_FIELDS = ("clock_prior_sigma_m", "clock_prior_sigma_m_s")
 # settings added later, left out of every fingerprint while they have these defaults (runs
 # made before them resume), and read by these estimators only
 _OMITTED_AT_DEFAULT = {"process_noise": "congruence", "relinearise_s": None,
-                       "relinearise_ratio": 2.0}
+                       "relinearise_ratio": 2.0, "relinearisation": None}
 _LATER_OWN = {"process_noise": ("distributed",), "relinearise_s": ("ekf-joint",),
-              "relinearise_ratio": ("distributed",)}
+              "relinearise_ratio": ("distributed",), "relinearisation": ("distributed",)}
 PROCESS_NOISE_RULES = ("congruence", "factors")  # dyncrb.estimation.distributed
+RELINEARISATIONS = ("rebuild", "carried")  # dyncrb.estimation.distributed
 # entropy tag of the outage pattern's stream, distinct from every trial's SeedSequence(seed, (k,))
 _OUTAGE_TAG = 0x6F757467
 
@@ -89,8 +90,13 @@ class MonteCarloConfig:
         ``distributed`` only: how its information forgets with ``q_m2_s3 > 0``
         (:class:`~dyncrb.estimation.distributed.DistributedFilter`).
     relinearise_ratio : float
-        ``distributed`` only: its relinearisations (``q_m2_s3 = 0``) at ``250 s *
-        ratio^j`` after the first epoch, in (1, 100] (default 2).
+        ``distributed`` only: its relinearisations at ``250 s * ratio^j`` after the first
+        epoch, in (1, 100] (default 2).
+    relinearisation : {"rebuild", "carried"} or None
+        ``distributed`` only: how it relinearises (None: its default, ``"rebuild"``, the
+        ``Q = 0`` Gauss-Newton rebuild, none with ``q_m2_s3 > 0``; with clock states
+        ``"carried"``, the corrections carried by its own transformations, which takes
+        process noise too; :class:`~dyncrb.estimation.distributed.DistributedFilter`).
     relinearise_s : float or None
         ``ekf-joint`` only, with ``q_m2_s3 = 0``: re-run the filter over every earlier range,
         linearised along its current estimate, at ``relinearise_s * 2^j`` after the first
@@ -124,6 +130,7 @@ class MonteCarloConfig:
     process_noise: str = "congruence"
     relinearise_s: float | None = None
     relinearise_ratio: float = 2.0
+    relinearisation: str | None = None
     clock_prior_sigma_m: float = 3e5
     clock_prior_sigma_m_s: float = 10.0
     t_converged_s: float = 1000.0
@@ -157,6 +164,16 @@ class MonteCarloConfig:
                                  f"{', '.join(PROCESS_NOISE_RULES)}")
         check_range("relinearise_ratio", self.relinearise_ratio, low=1.0, high=100.0,
                     low_inclusive=False)
+        if self.relinearisation is not None and self.relinearisation not in RELINEARISATIONS:
+            raise ParameterError(f"relinearisation = {self.relinearisation!r} is not one of "
+                                 f"{', '.join(RELINEARISATIONS)}")
+        if self.relinearisation == "rebuild" and self.clocked:
+            raise ParameterError("relinearisation = 'rebuild' does not take clock states (it "
+                                 "solves the Q = 0 batch problem); use 'carried'")
+        if (self.estimator == "distributed" and self.clocked
+                and self.process_noise == "factors"):
+            raise ParameterError("process_noise = 'factors' does not take clock states; use "
+                                 "'congruence'")
         if self.relinearise_s is not None:
             check_range("relinearise_s", self.relinearise_s, low=0.0, low_inclusive=False,
                         unit="s")

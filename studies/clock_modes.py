@@ -2,6 +2,7 @@
 one orbit (anchored, Q = 0 for the orbits) for each clock preset and ranging mode.
 
 Usage: python studies/clock_modes.py [--scenario walker_12x10] [--out results/clock_modes]
+[--clocks tcxo ocxo rubidium] [--modes two_way one_way dual_one_way]
 Prints one JSON line per case and writes OUT/clock_modes.json.  The mean over satellites of
 sqrt(tr P_pos) at the last epoch [m].  The clocks start unsynchronised: prior sigma 3e5 m
 (1 ms) on c dt and 10 m/s (3e-8) on c ddt/dt.
@@ -33,6 +34,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="walker_12x10")
     ap.add_argument("--out", type=Path, default=Path("results/clock_modes"))
+    ap.add_argument("--clocks", nargs="+", default=["tcxo", "ocxo", "rubidium"])
+    ap.add_argument("--modes", nargs="+", default=["two_way", "one_way", "dual_one_way"])
     args = ap.parse_args()
     sc = load_scenario(args.scenario)
     r0, v0 = initial_states(sc.constellation, sc.propagation.init)
@@ -42,8 +45,8 @@ def main() -> None:
     rows = [{"clock": None, "mode": "synchronised", "joint_pcrb_m": float(joint_pcrb_sparse(
         sc.constellation, m, tr.r_m, tr.v_m_s, Phi).position_rcrb_m()[-1].mean())}]
     print(json.dumps(rows[-1]), flush=True)
-    for clk in ("tcxo", "ocxo", "rubidium"):
-        for mode in ("two_way", "one_way", "dual_one_way"):
+    for clk in args.clocks:
+        for mode in args.modes:
             t0 = time.perf_counter()
             F4 = per_satellite_fim_with_clock(m, tr.r_m, mode)
             ps = per_satellite_pcrb_with_clock(sc.t_s, Phi, F4, clock_preset(clk),

@@ -97,9 +97,12 @@ at every step, and the relinearisation is the carried one.  Without clock terms 
 the information (their sum is the clock-free range, their difference the clock difference),
 the information keeps orbits and clocks apart, and the congruence takes the replicas'
 orbit-clock correlations as zero (they are zero; their samples are not): with two-way
-ranging the orbits are exactly those of the filter without clocks (test).  The filter keeps the correlations between a satellite's clock and its neighbours'
-clocks and positions that one-way ranges need (which the consistent neighbourhood filter's
-covariance intersection discards).
+ranging the orbits are exactly those of the filter without clocks (test).  The filter keeps
+the correlations between a satellite's clock and its neighbours' clocks and positions that
+one-way ranges need (which the consistent neighbourhood filter's covariance intersection
+discards), but its 10-round solver does not resolve the weak modes of one-way links
+(measured on Walker 12 x 10: kilometres; dual one-way 1.10 times the joint bound with clocks,
+``docs/clocks.md``).
 
 Error covariance by replicas
 ----------------------------
@@ -125,12 +128,13 @@ Process noise
 With ``Q > 0`` the exact prediction ``(Phi Y^-1 Phi^T + Q)^-1`` is dense.  Truncating it to the
 blocks of the links (or two hops) is not even positive definite (measured: the filter diverges
 at once, ``studies/distributed_process_noise.py``).  Two local rules are offered.  With
-``process_noise="factors"`` the filter keeps ``Y`` as a sum of **factors** that stay local: one unary 6 x 6 factor per satellite (its prior and station
-ranges) and one 12 x 12 factor per link (its accumulated ranges).  Each is propagated by the
-STMs of its satellites and forgotten on its own, ``F <- (F^+ + Q_F)^+``, with every satellite's
-noise ``Q`` divided among the factors that touch it: ``Q_F = blockdiag(Q / w_i, Q / w_j)``,
-the shares ``w`` of one satellite summing to 1 in proportion to ``tr(Q F_ii)``.  Treating the factors' predicted errors as
-independent with these inflated noises is covariance intersection on the shared process
+``process_noise="factors"`` the filter keeps ``Y`` as a sum of **factors** that stay local:
+one unary 6 x 6 factor per satellite (its prior and station ranges) and one 12 x 12 factor
+per link (its accumulated ranges).  Each is propagated by the STMs of its satellites and
+forgotten on its own, ``F <- (F^+ + Q_F)^+``, with every satellite's noise ``Q`` divided
+among the factors that touch it: ``Q_F = blockdiag(Q / w_i, Q / w_j)``, the shares ``w`` of
+one satellite summing to 1 in proportion to ``tr(Q F_ii)``.  Treating the factors' predicted
+errors as independent with these inflated noises is covariance intersection on the shared process
 noise: the predicted information never exceeds the exact one, every factor stays positive
 semi-definite (so ``Y <= 2 D`` still holds for the Chebyshev spectrum), the sparsity of the
 links is kept exactly, and it is exact when a satellite's factors are proportional.  Each end
@@ -628,7 +632,10 @@ class DistributedFilter:
                 f"distributed filter diverged at epoch {k} (t = {self.model.t_s[k]:g} s): "
                 f"satellite {i}'s estimate is at radius {rn[i] / 1e3:.0f} km, started at "
                 f"{radius0[i] / 1e3:.0f} km (solver {self.solver}, {self.rounds} rounds, "
-                f"message_loss {self.p_loss:g})")
+                f"message_loss {self.p_loss:g}"
+                + ("" if self.ranging is None else f", ranging {self.ranging.ranging}, whose "
+                   "one-way links its solver does not resolve: docs/clocks.md"
+                   if not self.decoupled else f", ranging {self.ranging.ranging}") + ")")
 
     def relinearisation_epochs(self) -> list[int]:
         """Epoch indices at which the filter relinearises (``relinearise_s * ratio^j``; with
@@ -865,7 +872,8 @@ class DistributedFilter:
     def _second_order(self, u: FloatArray, h: FloatArray, de: FloatArray
                       ) -> tuple[FloatArray, FloatArray]:
         """Second-order mean and variance terms of ranges whose line-of-sight error has the
-        replica samples ``de`` (m, 3, M) (:func:`~dyncrb.estimation.neighbourhood.range_second_order`);
+        replica samples ``de`` (m, 3, M)
+        (:func:`~dyncrb.estimation.neighbourhood.range_second_order`);
         zeros without ``second_order``."""
         if not self.second_order:
             z = np.zeros(h.shape)
@@ -898,17 +906,17 @@ class DistributedFilter:
         ``r <- T^T r``, ``T = Phi^-1 S`` of every step, kept): ``T^T (H_bar^T W_bar H_bar -
         H^T W H) T`` and ``T^T (H_bar^T W_bar (z - h(x_bar) - b_bar) - H^T W (z - c -
         H x_bar))``, and for the replicas ``T^T (H_bar^T W_bar (sd_bar xi - H_bar e_bar) -
-        H^T W (sd xi - H e_bar))``
-        with their errors ``e_bar_m`` along the same flow (orbits by its STMs, exact at
-        ``q = 0``; clocks along their mean, the process-noise kicks left out, which the
-        rows' change of about 1e-3 makes millimetres) and the range noise ``xi`` regenerated
-        from the epoch's stream; the weights ``W`` are those of the new second-order terms.
-        With ``Q = 0`` this is the Gauss-Newton rebuild of :meth:`_relinearise_direct` (test);
-        it needs no batch problem, so it takes process noise and clock states.  Moves pending over the links are taken in later
-        with the new link blocks, so their change enters now (as in :meth:`_update`);
-        the estimates, the replicas and the solver's polynomial stay.  Each satellite has what
-        it needs: its ranges' rows, weights and offsets, its own ``T``, and its copies of its
-        neighbours' estimates propagated back.
+        H^T W (sd xi - H e_bar))`` with their errors ``e_bar_m`` along the same flow (orbits
+        by its STMs, exact at ``q = 0``; clocks along their mean, the process-noise kicks left
+        out, which the rows' change of about 1e-3 makes millimetres) and the range noise
+        ``xi`` regenerated from the epoch's stream; the new weights ``W_bar`` are those of the
+        new second-order terms.  With ``Q = 0`` this is the Gauss-Newton rebuild of
+        :meth:`_relinearise_direct` (test); it needs no batch problem, so it takes process
+        noise and clock states.  Moves pending over the links are taken in later with the new
+        link blocks, so their change enters now (as in :meth:`_update`); the estimates, the
+        replicas and the solver's polynomial stay.  Each satellite has what it needs: its
+        ranges' rows, weights and offsets, its own ``T``, and its copies of its neighbours'
+        estimates propagated back.
         """
         from dyncrb.propagation.j2 import propagate_back
 

@@ -192,7 +192,7 @@ from dyncrb.estimation.ekf import (
     state_process_noise,
 )
 from dyncrb.estimation.message_passing import BlockSparse, DirectedEdges, GaussianBP
-from dyncrb.measurement.clock import ClockRangeModel, families_at
+from dyncrb.measurement.clock import clock_states, families_at
 from dyncrb.measurement.model import RangeModel, range_geometry
 from dyncrb.montecarlo.estimators import (
     EstimatorDiverged,
@@ -595,12 +595,8 @@ class DistributedFilter:
         self.rtol = rtol
         self.exchange_step = bool(exchange_step) and solver in EXCHANGE_STEP_SOLVERS
         self.edges = DirectedEdges.of(model.links, model.n_sats)
-        if (clock is None) != (ranging is None):
-            raise ParameterError("clock and ranging go together: give both for clock states, "
-                                 "neither without")
         self.clock = clock
-        self.ranging = None if ranging is None else ClockRangeModel(model, ranging)
-        self.d = 6 if clock is None else 8  # states per satellite
+        self.ranging, self.d = clock_states(model, clock, ranging)  # d: states per satellite
         # whether the information keeps orbits and clocks apart: every family's clock terms
         # cancel in the sum over families (two-way: none; dual one-way: the two directions)
         self.decoupled = self.ranging is not None and all(

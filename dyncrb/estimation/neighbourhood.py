@@ -91,7 +91,7 @@ from dyncrb.estimation.ekf import (
     propagate_step,
     state_process_noise,
 )
-from dyncrb.measurement.clock import ClockRangeModel
+from dyncrb.measurement.clock import clock_states
 from dyncrb.measurement.model import Measurements, RangeModel, range_geometry
 from dyncrb.montecarlo.estimators import FilterRecord, Recorder, check_run_inputs
 
@@ -220,12 +220,8 @@ class NeighbourhoodEKF:
         self.rtol = rtol
         self.table, self.slot = neighbour_table(model.links, model.n_sats)
         self.S = self.table.shape[1]
-        if (clock is None) != (ranging is None):
-            raise ParameterError("clock and ranging go together: give both for clock states, "
-                                 "or neither")
         self.clock = clock
-        self.ranging = None if ranging is None else ClockRangeModel(model, ranging)
-        self.d = 6 if clock is None else 8  # entries per block
+        self.ranging, self.d = clock_states(model, clock, ranging)  # d: entries per block
         # the fusion criterion's block: the own orbit states, and the own clock too where
         # rows see clocks (one-way, dual one-way)
         self.criterion_dim = 8 if (self.ranging is not None and self.ranging.clocked) else 6

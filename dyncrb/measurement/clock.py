@@ -83,6 +83,39 @@ def families_at(ranging: str, k: int) -> tuple[tuple[float, float, float, float]
     return tuple((wf, s * s0, s * s1, sg) for wf, s0, s1, sg in ranging_families(ranging))
 
 
+def clock_states(model: RangeModel, clock: Any, ranging: str | None
+                 ) -> tuple[ClockRangeModel | None, int]:
+    """An estimator's clock states: the :class:`ClockRangeModel` of ``ranging`` over ``model``
+    and the entries per satellite (8), or ``(None, 6)`` without clocks.
+
+    Parameters
+    ----------
+    model : RangeModel
+        The ranges.
+    clock : ClockModel or None
+        Every satellite's oscillator (:mod:`dyncrb.clocks`).
+    ranging : str or None
+        The ranging mode; given with ``clock`` and only with it.
+
+    Returns
+    -------
+    ranging : ClockRangeModel or None
+    d : int
+        States per satellite.
+
+    Raises
+    ------
+    ParameterError
+        If only one of ``clock`` and ``ranging`` is given, or the mode is unknown.
+    """
+    if (clock is None) != (ranging is None):
+        raise ParameterError("clock and ranging go together: give both for clock states, "
+                             "or neither")
+    if ranging is None:
+        return None, 6
+    return ClockRangeModel(model, ranging), STATE_DIM
+
+
 def check_ranging(ranging: str) -> str:
     """``ranging`` if it is one of :data:`RANGING_MODES`, else a ParameterError naming them."""
     if ranging not in RANGING_MODES:
@@ -269,6 +302,17 @@ class ClockRangeModel:
             gs_m=clean.gs_m + (m.sigma_gs_m / np.sqrt(w))[:, None] * n_gs)
 
 
-__all__ = ["CLOCK", "CLOCKED_MODES", "RANGING_MODES", "STATE_DIM", "ClockMeasurements",
-           "ClockRangeModel", "ClockRows", "check_ranging", "families_at", "link_sign",
-           "ranging_families"]
+__all__ = [
+    "CLOCK",
+    "CLOCKED_MODES",
+    "RANGING_MODES",
+    "STATE_DIM",
+    "ClockMeasurements",
+    "ClockRangeModel",
+    "ClockRows",
+    "check_ranging",
+    "clock_states",
+    "families_at",
+    "link_sign",
+    "ranging_families",
+]

@@ -28,6 +28,10 @@ Rules (``--rules``):
     congruence filter's prediction at the window's first epoch (the marginalisation of
     factors keeps only their own information), so its covariance is computed so, at every
     ``--every``-th epoch of the window.
+``fwindow-L``
+    the same window with the ``factors`` rule (below) at its tail instead of the congruence:
+    the Kalman filter over the last ``L`` epochs started from the factor filter's prediction
+    at the window's first epoch.
 ``exact-H`` (H = 1, 2)
     the exact prediction truncated to the blocks of satellites at most ``H`` links apart
     (the sparsification of sparse extended information filters, Thrun et al. 2004).
@@ -83,8 +87,8 @@ from dyncrb.estimation.distributed import forget_factors
 from dyncrb.montecarlo.problem import MonteCarloConfig, build_problem
 from dyncrb.scenario import load_scenario
 
-RULES_HELP = ("exact, congruence, window-L, exact-H, woodbury0-H, factors, factors-fused "
-              "(module docstring)")
+RULES_HELP = ("exact, congruence, window-L, fwindow-L, exact-H, woodbury0-H, factors, "
+              "factors-fused (module docstring)")
 
 
 class Setup:
@@ -247,11 +251,15 @@ def information_rule(s: Setup, rule: str, evalk: list[int]) -> tuple[dict[int, f
     return out, indefinite
 
 
-def factor_rule(s: Setup, evalk: list[int]) -> dict[int, float]:
+def factor_rule(s: Setup, evalk: list[int], keep: set[int] | None = None
+                ) -> tuple[dict[int, float], dict[int, tuple[np.ndarray, np.ndarray]]]:
     """The ``factors`` rule (module docstring; the filter's own
-    :func:`~dyncrb.estimation.distributed.forget_factors`): actual mean tr P_pos at evalk."""
+    :func:`~dyncrb.estimation.distributed.forget_factors`): actual mean tr P_pos at evalk,
+    and the assumed and actual covariances ``(Y^-1, Pt)`` predicted at the epochs ``keep``
+    (for ``fwindow-L``)."""
+    keep = set() if keep is None else keep
+    kept: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     n, links = s.n, s.links
-    a, b = links[:, 0], links[:, 1]
     U = np.broadcast_to(np.linalg.inv(s.blocks(s.P0)), (n, 6, 6)).copy()
     Fl = np.zeros((links.shape[0], 12, 12))
     Pt = s.P0.copy()
@@ -261,6 +269,7 @@ def factor_rule(s: Setup, evalk: list[int]) -> dict[int, float]:
             U, Fl = forget_factors(U, Fl, links, np.linalg.inv(s.Phi[k - 1]), s.Q)
             F = s.blk(s.Phi[k - 1])
             Pt = F @ Pt @ F.T + s.Qb
+        U_pred, Fl_pred = U.copy(), Fl.copy()
         rows = s.rows[k]
         m = rows.n_links
         if m:  # each active link's range into its factor (the rows follow link order)
@@ -274,16 +283,25 @@ def factor_rule(s: Setup, evalk: list[int]) -> dict[int, float]:
         if gs.size:
             g = np.einsum("ma,mb->mab", rows.u[m:], rows.u[m:]) / s.sigma[1] ** 2
             np.add.at(U[:, :3, :3], gs, g)
-        Y = s.blk(U)
-        Y4 = Y.reshape(n, 6, n, 6)
-        for (i, j), (ri, rj) in (((a, a), (0, 0)), ((b, b), (6, 6)), ((a, b), (0, 6)),
-                                 ((b, a), (6, 0))):
-            np.add.at(Y4, (i, slice(None), j, slice(None)), Fl[:, ri:ri + 6, rj:rj + 6])
+        if k in keep:  # predicted: the factors before this epoch's ranges
+            kept[k] = (np.linalg.inv(_factor_sum(s, U_pred, Fl_pred)), Pt.copy())
+        Y = _factor_sum(s, U, Fl)
         H, var = s.H[k]
         Pt = joseph(Pt, np.linalg.solve(Y, H.T / var), H, var)
         if k in evalk:
             out[k] = s.pos_ms(Pt)
-    return out
+    return out, kept
+
+
+def _factor_sum(s: Setup, U: np.ndarray, Fl: np.ndarray) -> np.ndarray:
+    """The dense information ``Y`` (6n, 6n) of unary and link factors."""
+    n, a, b = s.n, s.links[:, 0], s.links[:, 1]
+    Y = s.blk(U)
+    Y4 = Y.reshape(n, 6, n, 6)
+    for (i, j), (ri, rj) in (((a, a), (0, 0)), ((b, b), (6, 6)), ((a, b), (0, 6)),
+                             ((b, a), (6, 0))):
+        np.add.at(Y4, (i, slice(None), j, slice(None)), Fl[:, ri:ri + 6, rj:rj + 6])
+    return Y
 
 
 def factor_fused_rule(s: Setup, evalk: list[int], samples: int = 256, seed: int = 0
@@ -361,7 +379,8 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     for r in a.rules:
         head, _, tail = r.partition("-")
-        ok = (r in ("exact", "congruence", "factors", "factors-fused") or (head == "window" and tail.isdigit())
+        ok = (r in ("exact", "congruence", "factors", "factors-fused")
+              or (head in ("window", "fwindow") and tail.isdigit())
               or (head in ("exact", "woodbury0") and tail in ("1", "2")))
         if not ok:
             print(f"--rules: {r!r} is not one of {RULES_HELP}", file=sys.stderr)
@@ -376,21 +395,28 @@ def main(argv: list[str] | None = None) -> int:
         exact = bound(s, win)
         print(f"bound after one orbit {np.sqrt(exact[win[-1]]):.3f} m ({time.time() - t0:.0f} s)",
               file=sys.stderr, flush=True)
-        cong = kept = None
+        cong = kept = fkept = None
         if "congruence" in a.rules or Ls:
             keep = {k - L + 1 for k in sparse for L in Ls}
             cong, kept = congruence_filter(s, win, keep)
+        fLs = sorted({int(r.split("-")[1]) for r in a.rules if r.startswith("fwindow-")})
+        fact = None
+        if "factors" in a.rules or fLs:
+            fact, fkept = factor_rule(s, win, {k - L + 1 for k in sparse for L in fLs})
         for r in a.rules:
             indefinite = 0
             if r == "congruence":
                 act, ks = cong, win
             elif r == "factors":
-                act, ks = factor_rule(s, win), win
+                act, ks = fact, win
             elif r == "factors-fused":
                 act, ks = factor_fused_rule(s, win, a.samples), win
             elif r.startswith("window-"):
                 ks = sparse
                 act = window(s, int(r.split("-")[1]), ks, kept)
+            elif r.startswith("fwindow-"):
+                ks = sparse
+                act = window(s, int(r.split("-")[1]), ks, fkept)
             else:
                 act, indefinite = information_rule(s, r, win)
                 ks = win

@@ -333,6 +333,16 @@ def _clock_case(case, prior_m=100.0, clock_m=300.0, seed=4):
     return model, traj, truth, P8, x8
 
 
+def _filter_epochs(f, st, model, meas, k):
+    """The distributed filter's epochs 0 ... k - 1 on its state ``st`` (as its run does,
+    without the exchange step)."""
+    for m in range(k):
+        if m:
+            f._predict(st, float(model.t_s[m] - model.t_s[m - 1]), m)
+        f._update(st, m, meas)
+        f._solve(st, f.edges.active(model.link_active[m]))
+
+
 def test_distributed_two_way_with_clocks_is_the_filter_without(case):
     # clock-free rows: the clocks never couple to the orbits, so the distributed filter's
     # orbit estimates and replica covariances are those of the 6-state filter (the same
@@ -438,11 +448,7 @@ def test_distributed_carried_relinearisation_is_the_rebuild_at_q0(case):
     P6 = np.broadcast_to(P8[:6, :6], (model.n_sats, 6, 6)).copy()
     st = _State(f, x8[:, :6], P6, np.random.default_rng(0))
     k = 12
-    for m in range(k):
-        if m:
-            f._predict(st, float(model.t_s[m] - model.t_s[m - 1]), m)
-        f._update(st, m, meas)
-        f._solve(st, f.edges.active(model.link_active[m]))
+    _filter_epochs(f, st, model, meas, k)
     f._predict(st, float(model.t_s[k] - model.t_s[k - 1]), k)
     f._hear(st, st.pending + st.pending_hi)  # every move taken in: r is y - Y x
     st.pending[:] = st.pending_hi[:] = 0.0
@@ -484,11 +490,7 @@ def test_distributed_dual_one_way_keeps_orbits_and_clocks_apart(case):
         assert f.decoupled == apart
         st = _State(f, x8, np.broadcast_to(P8, (model.n_sats, 8, 8)).copy(),
                     np.random.default_rng(0))
-        for m in range(6):
-            if m:
-                f._predict(st, float(model.t_s[m] - model.t_s[m - 1]), m)
-            f._update(st, m, meas)
-            f._solve(st, f.edges.active(model.link_active[m]))
+        _filter_epochs(f, st, model, meas, 6)
         cross = max(np.abs(st.Y.diag[:, :6, 6:]).max(), np.abs(st.Y.off[:, :6, 6:]).max(),
                     np.abs(st.Y.off[:, 6:, :6]).max())
         scale = np.abs(st.Y.diag[:, :3, :3]).max()

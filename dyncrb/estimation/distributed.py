@@ -270,6 +270,22 @@ class _Linearisation:
         self.gs_w: list[FloatArray] = []
 
 
+def _old_innovations(c: FloatArray, u: FloatArray, dr: FloatArray, de: FloatArray,
+                     z: FloatArray, w: FloatArray, xi: FloatArray, hc: FloatArray | None,
+                     dc: FloatArray | None) -> FloatArray:
+    """Innovations (m, 1 + M) of ranges ``z`` under an earlier linearisation: the row ``u``
+    (m, 3), the offset ``c`` (m,) and the weight ``w`` (m,), evaluated at the relative
+    positions ``dr`` (m, 3) and the replicas' ``de`` (m, 3, M) with the draws ``xi`` (m, M)
+    and the clock terms ``hc`` (m,) and ``dc`` (m, M) (none without clocks)."""
+    out = np.empty((z.size, 1 + xi.shape[1]))
+    out[:, 0] = z - c - np.einsum("ma,ma->m", u, dr)
+    out[:, 1:] = xi / np.sqrt(w)[:, None] - np.einsum("ma,mas->ms", u, de)
+    if hc is not None and dc is not None:
+        out[:, 0] -= hc
+        out[:, 1:] -= dc
+    return out
+
+
 def forget_factors(U: FloatArray, F: FloatArray, links: np.ndarray, Pi: FloatArray,
                    Q: FloatArray, ru: FloatArray | None = None, rf: FloatArray | None = None
                    ) -> tuple[FloatArray, ...]:
@@ -403,6 +419,44 @@ def relinearisation_epochs(t_s: FloatArray, first_s: float | None, q_m2_s3: floa
             out.append(k)
         j += 1
     return out
+
+
+def default_relinearisation(clocked: bool) -> str:
+    """How the filter relinearises unless told: ``"carried"`` with clock states (their noise
+    is never zero, so there is no batch problem to rebuild), else ``"rebuild"``."""
+    return "carried" if clocked else "rebuild"
+
+
+def scheduled_relinearisations(t_s: FloatArray, first_s: float | None, q_m2_s3: float,
+                               ratio: float, relinearisation: str, factors: bool) -> list[int]:
+    """The epochs at which the filter relinearises: :func:`relinearisation_epochs`, with
+    process noise too for the ``"carried"`` relinearisation, never with the factor-wise
+    process noise (``factors``).
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (n_times,)
+        Epochs [s], increasing.
+    first_s : float or None
+        First relinearisation time after ``t_s[0]`` [s] (None: never).
+    q_m2_s3 : float
+        White-acceleration intensity of the filter's process noise [m^2/s^3].
+    ratio : float
+        Growth of the relinearisation times.
+    relinearisation : {"rebuild", "carried"}
+        How the filter relinearises.
+    factors : bool
+        Whether the factor-wise process noise is in use (``q > 0`` and ``"factors"``).
+
+    Returns
+    -------
+    list of int
+        Epoch indices, increasing and distinct.
+    """
+    if factors:
+        return []
+    return relinearisation_epochs(t_s, first_s, 0.0 if relinearisation == "carried"
+                                  else q_m2_s3, ratio)
 
 
 def steps_per_epoch(rounds: int, solver: str, exchange_step: bool = True) -> int:
@@ -597,16 +651,13 @@ class DistributedFilter:
         self.edges = DirectedEdges.of(model.links, model.n_sats)
         self.clock = clock
         self.ranging, self.d = clock_states(model, clock, ranging)  # d: states per satellite
-        # whether the information keeps orbits and clocks apart: every family's clock terms
-        # cancel in the sum over families (two-way: none; dual one-way: the two directions)
-        self.decoupled = self.ranging is not None and all(
-            abs(sum(f[0] * f[c] for f in self.ranging.families)) < 1e-15 for c in (1, 2, 3))
+        self.decoupled = self.ranging is not None and self.ranging.orbits_apart
         if clock is not None and process_noise == "factors":
             raise ParameterError("process_noise = 'factors' does not take clock states; use "
                                  "'congruence'")
         self.factors = self.q > 0 and process_noise == "factors"
         if relinearisation is None:
-            relinearisation = "rebuild" if clock is None else "carried"
+            relinearisation = default_relinearisation(clock is not None)
         if relinearisation not in RELINEARISATIONS:
             raise ParameterError(f"relinearisation = {relinearisation!r} is not one of "
                                  f"{', '.join(RELINEARISATIONS)}")
@@ -628,19 +679,23 @@ class DistributedFilter:
                 f"distributed filter diverged at epoch {k} (t = {self.model.t_s[k]:g} s): "
                 f"satellite {i}'s estimate is at radius {rn[i] / 1e3:.0f} km, started at "
                 f"{radius0[i] / 1e3:.0f} km (solver {self.solver}, {self.rounds} rounds, "
-                f"message_loss {self.p_loss:g}"
-                + ("" if self.ranging is None else f", ranging {self.ranging.ranging}, whose "
-                   "one-way links its solver does not resolve: docs/clocks.md"
-                   if not self.decoupled else f", ranging {self.ranging.ranging}") + ")")
+                f"message_loss {self.p_loss:g}{self._ranging_note()})")
+
+    def _ranging_note(self) -> str:
+        """The ranging mode for a divergence message (with clock states)."""
+        if self.ranging is None:
+            return ""
+        if self.decoupled:
+            return f", ranging {self.ranging.ranging}"
+        return (f", ranging {self.ranging.ranging}, whose one-way links its solver does not "
+                "resolve: docs/clocks.md")
 
     def relinearisation_epochs(self) -> list[int]:
         """Epoch indices at which the filter relinearises (``relinearise_s * ratio^j``; with
         process noise too where the corrections are carried, module docstring)."""
-        if self.factors:
-            return []
-        return relinearisation_epochs(self.model.t_s, self.relinearise_s,
-                                      0.0 if self.relinearisation == "carried" else self.q,
-                                      self.relinearise_ratio)
+        return scheduled_relinearisations(self.model.t_s, self.relinearise_s, self.q,
+                                          self.relinearise_ratio, self.relinearisation,
+                                          self.factors)
 
     def bytes_per_link_epoch(self) -> dict[str, int]:
         """Bytes per active link and epoch, both directions (float64)."""
@@ -749,7 +804,7 @@ class DistributedFilter:
         st.pending[dmask] = 0.0
 
     def _range_terms(self, k: int, x: FloatArray, e: FloatArray, meas: Any,
-                     noise: np.random.Generator
+                     noise: np.random.Generator, old: _Linearisation | None = None
                      ) -> tuple[list[tuple[Any, ...]], list[tuple[Any, ...]], _Linearisation]:
         """The ranges of epoch ``k`` linearised at the estimates ``x`` (n, d) with the
         replicas ``e`` (n, d, M): per row family of the ranging mode (one without clock
@@ -757,7 +812,10 @@ class DistributedFilter:
         ``j``, (m, d); weights ``w`` [1/m^2]; innovations ``inn`` (m, 1 + M) [m]) and the
         stations' ``(sat, A, w, inn)``, and the epoch's :class:`_Linearisation`.  The
         replicas' range noise comes from ``noise``: the links family after family, then the
-        stations."""
+        stations.  With ``old`` (the epoch's earlier linearisation), each family's terms are
+        followed by the old rows' terms at the same ``x`` and ``e`` and the same noise,
+        weighted ``-w_old``: together the change of the epoch's information and residual
+        (:meth:`_relinearise_carried`)."""
         s, d = self.model, self.d
         act, gs_sat, gs_pos = s.epoch(k)
         sl = slice(int(s.gs_offsets[k]), int(s.gs_offsets[k + 1]))
@@ -781,10 +839,16 @@ class DistributedFilter:
                 hc = dc = None
                 if d > 6 and (s0 or s1):  # the clock terms s0 c dt_i + s1 c dt_j
                     hc, dc = s0 * x[i, 6] + s1 * x[j, 6], s0 * e[i, 6] + s1 * e[j, 6]
-                w, inn = self._innovations(u, h, de, z_isl[f], s.sigma_m / np.sqrt(wf), noise,
+                xi = noise.standard_normal((act.size, self.M))
+                w, inn = self._innovations(u, h, de, z_isl[f], s.sigma_m / np.sqrt(wf), xi,
                                            hc, dc, so)
                 links.append((act, i, j, _pad(u, d, s0), _pad(u, d, -s1), w, inn))
                 lin.link_w.append(w)
+                if old is not None and old.link_u is not None:
+                    u_o, w_o = old.link_u, old.link_w[f]
+                    links.append((act, i, j, _pad(u_o, d, s0), _pad(u_o, d, -s1), -w_o,
+                                  _old_innovations(old.link_c, u_o, x[i, :3] - x[j, :3], de,
+                                                   z_isl[f], w_o, xi, hc, dc)))
         if gs_sat.size:
             h, u = range_geometry(x[gs_sat, :3], gs_pos)
             so = self._second_order(u, h, e[gs_sat, :3])
@@ -794,10 +858,17 @@ class DistributedFilter:
                 hc = dc = None
                 if d > 6 and sg:
                     hc, dc = sg * x[gs_sat, 6], sg * e[gs_sat, 6]
+                xi = noise.standard_normal((gs_sat.size, self.M))
                 w, inn = self._innovations(u, h, e[gs_sat, :3], z_gs[f],
-                                           s.sigma_gs_m / np.sqrt(wf), noise, hc, dc, so)
+                                           s.sigma_gs_m / np.sqrt(wf), xi, hc, dc, so)
                 stations.append((gs_sat, _pad(u, d, sg), w, inn))
                 lin.gs_w.append(w)
+                if old is not None and old.gs_u is not None:
+                    u_o, w_o = old.gs_u, old.gs_w[f]
+                    stations.append((gs_sat, _pad(u_o, d, sg), -w_o,
+                                     _old_innovations(old.gs_c, u_o, x[gs_sat, :3],
+                                                      e[gs_sat, :3], z_gs[f], w_o, xi, hc,
+                                                      dc)))
         return links, stations, lin
 
     def _update(self, st: _State, k: int, meas: Any) -> None:
@@ -844,22 +915,24 @@ class DistributedFilter:
         st.Fd = _receiver_first(st.F)
 
     def _innovations(self, u: FloatArray, h: FloatArray, de: FloatArray, z: FloatArray,
-                     sigma: float, noise: np.random.Generator, hc: FloatArray | None = None,
-                     dc: FloatArray | None = None,
+                     sigma: float, noise: np.random.Generator | FloatArray,
+                     hc: FloatArray | None = None, dc: FloatArray | None = None,
                      so: tuple[FloatArray, FloatArray] | None = None
                      ) -> tuple[FloatArray, FloatArray]:
         """Weights (m,) [1/m^2] and innovations (m, 1 + M) [m] of ranges ``z`` predicted as
         ``h`` along ``u``, whose line-of-sight errors have the replicas ``de`` (m, 3, M): the
         estimate's ``z - h - hc - bias`` and the replicas' ``sd xi - u^T de - dc`` (``xi``
-        from ``noise``), ``sd^2 = sigma^2 + extra`` with the second-order terms; ``hc`` (m,)
+        drawn from ``noise``, or ``noise`` itself: the draws (m, M)), ``sd^2 = sigma^2 +
+        extra`` with the second-order terms; ``hc`` (m,)
         and ``dc`` (m, M) are the rows' clock terms of the estimate and the replicas (none
         without clocks); ``so`` the second-order terms if already computed."""
         bias, extra = self._second_order(u, h, de) if so is None else so
         sd = np.sqrt(sigma**2 + extra)
         inn = np.empty((h.size, 1 + self.M))
         inn[:, 0] = z - h - bias
-        inn[:, 1:] = (sd[:, None] * noise.standard_normal((h.size, self.M))
-                      - np.einsum("ma,mas->ms", u, de))
+        xi = (noise.standard_normal((h.size, self.M)) if isinstance(noise, np.random.Generator)
+              else noise)
+        inn[:, 1:] = sd[:, None] * xi - np.einsum("ma,mas->ms", u, de)
         if hc is not None and dc is not None:
             inn[:, 0] -= hc
             inn[:, 1:] -= dc
@@ -922,7 +995,6 @@ class DistributedFilter:
         n, d = st.x.shape[0], self.d
         t = s.t_s[:k + 1]
         ref, cum = propagate_back(st.x[:, :6], t, rtol=self.rtol)
-        pos = ref[..., :3]
         tau = t[-1] - t
         a, b = g.links[:, 0], g.links[:, 1]
         dd = np.zeros((n, d, d))
@@ -931,14 +1003,20 @@ class DistributedFilter:
         for m in range(k):
             lin = st.lin[m]
             if lin is not None:
-                em = np.empty((n, d, M))  # the replicas' errors at epoch m
-                em[:, :6] = cum[m] @ st.e[:, :6]
-                xc = None
+                # the estimates and the replicas' errors at epoch m along the flow: orbits by
+                # the reversed flow and its STMs, clocks along their mean
+                xm, em = np.empty((n, d)), np.empty((n, d, M))
+                xm[:, :6], em[:, :6] = ref[m], cum[m] @ st.e[:, :6]
                 if d > 6:
-                    em[:, 6] = st.e[:, 6] - tau[m] * st.e[:, 7]
-                    em[:, 7] = st.e[:, 7]
-                    xc = st.x[:, 6] - tau[m] * st.x[:, 7]
-                self._carry_epoch(m, lin, pos[m], em, xc, meas, st.range_noise(m), dd, do, dr)
+                    xm[:, 6:], em[:, 6:] = st.x[:, 6:], st.e[:, 6:]
+                    xm[:, 6] -= tau[m] * st.x[:, 7]
+                    em[:, 6] -= tau[m] * st.e[:, 7]
+                links, stations, st.lin[m] = self._range_terms(m, xm, em, meas,
+                                                               st.range_noise(m), old=lin)
+                for act, i, j, A, B, w, inn in links:
+                    _add_link_information(dd, do, dr, act, i, j, A, B, w, inn)
+                for sat, A, w, inn in stations:
+                    _add_station_information(dd, dr, sat, A, w, inn)
             T = st.T_hist[m + 1]
             dd = _t(T) @ dd @ T
             do = _t(T[a]) @ do @ T[b]
@@ -948,84 +1026,6 @@ class DistributedFilter:
         st.Y.diag = st.Y.diag + 0.5 * (dd + _t(dd))
         st.Y.off = st.Y.off + do
         st.n_relinearised += 1
-
-    def _carry_epoch(self, m: int, lin: _Linearisation, pos: FloatArray, em: FloatArray,
-                     xc: FloatArray | None, meas: Any, noise: np.random.Generator,
-                     dd: FloatArray, do: FloatArray, dr: FloatArray) -> None:
-        """The corrections of epoch ``m``'s ranges (:meth:`_relinearise_carried`) at the
-        positions ``pos`` (n, 3) with the replicas' errors ``em`` (n, d, M) and clock offsets
-        ``xc`` (n,) along the flow, added to ``dd``, ``do``, ``dr``; ``lin`` takes the new
-        rows and offsets.  ``noise`` regenerates the replicas' range noise in the order of
-        :meth:`_range_terms`."""
-        s, d, M = self.model, self.d, self.M
-        act, sat, gs_pos = s.epoch(m)
-        sl = slice(int(s.gs_offsets[m]), int(s.gs_offsets[m + 1]))
-        if self.ranging is None:
-            z_isl, z_gs = meas.isl_m[None, m, act], meas.gs_m[None, sl]
-        else:
-            z_isl, z_gs = meas.isl_m[:, m, act], meas.gs_m[:, sl]
-
-        def clock_terms(idx_a: np.ndarray, sa: float, idx_b: np.ndarray | None, sb: float
-                        ) -> tuple[FloatArray | float, FloatArray | float]:
-            if xc is None or not (sa or sb):
-                return 0.0, 0.0
-            hc, dc = sa * xc[idx_a], sa * em[idx_a, 6]
-            if idx_b is not None:
-                hc, dc = hc + sb * xc[idx_b], dc + sb * em[idx_b, 6]
-            return hc, dc
-
-        def innovations(z: FloatArray, pred: FloatArray, los: FloatArray, sd: FloatArray,
-                        xi: FloatArray, hc: FloatArray | float, dc: FloatArray | float
-                        ) -> FloatArray:
-            out = np.empty((z.size, 1 + M))
-            out[:, 0] = z - pred - hc
-            out[:, 1:] = sd[:, None] * xi - los - dc
-            return out
-
-        if lin.link_u is not None:
-            i, j = s.links[act, 0], s.links[act, 1]
-            h, u = range_geometry(pos[i], pos[j])
-            de = em[i, :3] - em[j, :3]
-            bias, extra = self._second_order(u, h, de)
-            u_o = lin.link_u
-            old_pred = lin.link_c + np.einsum("ma,ma->m", u_o, pos[i] - pos[j])
-            los_n, los_o = np.einsum("ma,mas->ms", u, de), np.einsum("ma,mas->ms", u_o, de)
-            for f, ((wf, s0, s1, _sg), w) in enumerate(zip(lin.families, lin.link_w,
-                                                           strict=True)):
-                xi = noise.standard_normal((act.size, M))
-                hc, dc = clock_terms(i, s0, j, s1)
-                sd_n = np.sqrt(s.sigma_m**2 / wf + extra)
-                _add_link_information(dd, do, dr, act, i, j, _pad(u, d, s0), _pad(u, d, -s1),
-                                      1.0 / sd_n**2,
-                                      innovations(z_isl[f], h + bias, los_n, sd_n, xi, hc, dc))
-                _add_link_information(dd, do, dr, act, i, j, _pad(u_o, d, s0),
-                                      _pad(u_o, d, -s1), -w,
-                                      innovations(z_isl[f], old_pred, los_o, 1.0 / np.sqrt(w),
-                                                  xi, hc, dc))
-                lin.link_w[f] = 1.0 / sd_n**2
-            lin.link_u = u
-            lin.link_c = h + bias - np.einsum("ma,ma->m", u, pos[i] - pos[j])
-        if lin.gs_u is not None:
-            h, u = range_geometry(pos[sat], gs_pos)
-            bias, extra = self._second_order(u, h, em[sat, :3])
-            u_o = lin.gs_u
-            old_pred = lin.gs_c + np.einsum("ma,ma->m", u_o, pos[sat])
-            los_n = np.einsum("ma,mas->ms", u, em[sat, :3])
-            los_o = np.einsum("ma,mas->ms", u_o, em[sat, :3])
-            for f, ((wf, _s0, _s1, sg), w) in enumerate(zip(lin.families, lin.gs_w,
-                                                            strict=True)):
-                xi = noise.standard_normal((sat.size, M))
-                hc, dc = clock_terms(sat, sg, None, 0.0)
-                sd_n = np.sqrt(s.sigma_gs_m**2 / wf + extra)
-                _add_station_information(dd, dr, sat, _pad(u, d, sg), 1.0 / sd_n**2,
-                                         innovations(z_gs[f], h + bias, los_n, sd_n, xi, hc,
-                                                     dc))
-                _add_station_information(dd, dr, sat, _pad(u_o, d, sg), -w,
-                                         innovations(z_gs[f], old_pred, los_o,
-                                                     1.0 / np.sqrt(w), xi, hc, dc))
-                lin.gs_w[f] = 1.0 / sd_n**2
-            lin.gs_u = u
-            lin.gs_c = h + bias - np.einsum("ma,ma->m", u, pos[sat])
 
     def _relinearise_direct(self, st: _State, k: int, meas: Any) -> None:
         """Rebuild the information and the residuals (estimate and replicas) from every range
@@ -1078,11 +1078,6 @@ class DistributedFilter:
         st.Y.diag = 0.5 * (diag + _t(diag))
         st.Y.off = off
         st.r = r
-        self._restart_solver(st)
-
-    def _restart_solver(self, st: _State) -> None:
-        """After a relinearisation every residual is exact: nothing is pending, and every
-        satellite restarts its iteration in step."""
         st.pending[:] = 0.0
         st.pending_hi[:] = 0.0
         st.step[:] = 0.0
@@ -1317,12 +1312,12 @@ class _State:
         if d > 6:  # the replicas' initial clock errors, from a stream of their own
             clock_rng = np.random.default_rng(rng.integers(2**63))
             xi = np.concatenate([xi, clock_rng.standard_normal((n, d - 6, M))], axis=1)
-        # the offsets' relinearisation: how each epoch's ranges entered, and how each step
+        # the carried relinearisation: how each epoch's ranges entered, and how each step
         # carried the residuals (n_times, n, d, d)
-        offsets = f.relinearisation == "carried" and bool(f.relinearisation_epochs())
+        carried = f.relinearisation == "carried" and bool(f.relinearisation_epochs())
         n_t = f.model.n_times
-        self.lin: list[_Linearisation | None] | None = [None] * n_t if offsets else None
-        self.T_hist: FloatArray | None = np.zeros((n_t, n, d, d)) if offsets else None
+        self.lin: list[_Linearisation | None] | None = [None] * n_t if carried else None
+        self.T_hist: FloatArray | None = np.zeros((n_t, n, d, d)) if carried else None
         self.x = x.copy()
         self.e = np.linalg.cholesky(P0) @ xi  # the orbit part from its own draws only
         self.e0, self.x0, self.P0 = self.e.copy(), x.copy(), P0
@@ -1372,10 +1367,13 @@ __all__ = [
     "DEFAULT_ROUNDS",
     "EXCHANGE_STEP_SOLVERS",
     "PROCESS_NOISE_RULES",
+    "RELINEARISATIONS",
     "SOLVERS",
     "DistributedFilter",
     "bytes_per_link_epoch",
+    "default_relinearisation",
     "forget_factors",
     "relinearisation_epochs",
+    "scheduled_relinearisations",
     "steps_per_epoch",
 ]

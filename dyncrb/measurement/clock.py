@@ -195,6 +195,14 @@ class ClockRangeModel:
         """Whether any row depends on a clock."""
         return any(f[1] or f[3] for f in self.families)
 
+    @property
+    def orbits_apart(self) -> bool:
+        """Whether the information of a link (or a station pair) keeps orbits and clocks
+        apart: the families' clock terms cancel in their weighted sum (two-way: there are
+        none; dual one-way: the two directions, whose sum is the clock-free range and whose
+        difference the clock difference)."""
+        return all(abs(sum(f[0] * f[c] for f in self.families)) < 1e-15 for c in (1, 2, 3))
+
     def _check_states(self, x: FloatArray) -> FloatArray:
         x = np.asarray(x, dtype=float)
         if x.shape != (self.model.n_sats, STATE_DIM):

@@ -469,21 +469,21 @@ def _distributed_costs(cfg: MonteCarloConfig) -> dict[str, Any]:
     from dyncrb.estimation.distributed import (
         DEFAULT_RELINEARISE_S,
         bytes_per_link_epoch,
-        relinearisation_epochs,
+        default_relinearisation,
+        scheduled_relinearisations,
         steps_per_epoch,
     )
 
-    # the filter's defaults: the range exchange carries a step (chebyshev and jacobi); the
-    # carried relinearisation (the default with clock states) takes process noise too
-    relin = cfg.relinearisation or ("carried" if cfg.clocked else "rebuild")
+    # the filter's defaults: the range exchange carries a step (chebyshev and jacobi)
+    relin = cfg.relinearisation or default_relinearisation(cfg.clocked)
     factors = cfg.q_m2_s3 > 0 and cfg.process_noise == "factors"
-    q_sched = 0.0 if relin == "carried" else cfg.q_m2_s3
     out = {"rounds_per_epoch": cfg.rounds,
            "steps_per_epoch": steps_per_epoch(cfg.rounds, cfg.mp_solver),
            "solver": cfg.mp_solver, "replicas": cfg.replicas,
            "message_loss": cfg.message_loss, "process_noise": cfg.process_noise,
-           "relinearisation_epochs": [] if factors else relinearisation_epochs(
-               cfg.scenario.t_s, DEFAULT_RELINEARISE_S, q_sched, cfg.relinearise_ratio),
+           "relinearisation_epochs": scheduled_relinearisations(
+               cfg.scenario.t_s, DEFAULT_RELINEARISE_S, cfg.q_m2_s3, cfg.relinearise_ratio,
+               relin, factors),
            "bytes_per_link_epoch": bytes_per_link_epoch(
                cfg.rounds, cfg.mp_solver, cfg.replicas, cfg.message_loss,
                shares=factors, state_dim=8 if cfg.clocked else 6)}

@@ -347,6 +347,10 @@ def _build_parser(command: str | None = None) -> argparse.ArgumentParser:
                     help="add a terminal by its link parameters: bandwidth [Hz], signal "
                     "duration [s], centre frequency [Hz], linear SNR (repeatable)")
     lt.add_argument("--seed", type=int, default=0, help="seed of the random duty cycles")
+    lt.add_argument("--workers", type=int, default=None, metavar="K",
+                    help="points computed at once, in forked processes (default: the CPU "
+                    "count, at most 4; about 1 GB each on Starlink Phase 1); the results do "
+                    "not depend on it")
     lt.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     lt.add_argument("--quiet", action="store_true", help="no progress output")
 
@@ -494,8 +498,10 @@ def _cmd_study_link_trade(args: argparse.Namespace) -> int:
         planes = args.clock_planes
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
+    workers = args.workers if args.workers is not None else min(4, os.cpu_count() or 1)
     s = run_link_trade(sc, out, slot_s=args.slot_s, clock=args.clock, clock_planes=planes,
-                       terminals=terms, seed=args.seed, progress=not args.quiet)
+                       terminals=terms, seed=args.seed, workers=workers,
+                       progress=not args.quiet)
     s["sigma_scaling_rel_dev"] = scaling_check(s)
     _write_summary(out, s)
     if not args.no_figures:

@@ -293,6 +293,7 @@ def run_link_trade(
     clock_planes: int = 6,
     terminals: tuple[Terminal, ...] = (),
     seed: int = 0,
+    workers: int = 1,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Run the link trade study (module docstring) and return its summary.
@@ -319,6 +320,10 @@ def run_link_trade(
         Terminals besides :data:`TERMINALS`.
     seed : int
         Seed of the random duty-cycle patterns.
+    workers : int
+        Processes computing points at once (1 ... 64; more than one forks the process, so
+        the children share the trajectory and its STMs copy-on-write; POSIX only). The
+        points do not depend on it.
     progress : bool
         Print progress to stderr.
     """
@@ -334,6 +339,7 @@ def run_link_trade(
     clock_preset(clock)
     check_int("clock_planes", clock_planes, low=1)
     check_int("seed", seed, low=0)
+    check_int("workers", workers, low=1, high=64)
     out = Path(out_dir)
     t_start = time.perf_counter()
     all_terms = (*TERMINALS.values(), *terminals)
@@ -348,53 +354,95 @@ def run_link_trade(
                        (ctx.model.sigma_m, ctx.model.sigma_gs_m, slot_s, seed, clock,
                         clock_planes, 2))[:16]
     pts = _Points(out / "points", key)
-    done = [0]
-
-    def point(name: str, fn: Any) -> dict[str, Any]:
-        res = pts.get(name)
-        how = "resumed"
-        t0 = time.perf_counter()
-        if res is None:
-            res = fn()
-            res["s"] = time.perf_counter() - t0
-            pts.put(name, res)
-            how = f"{res['s']:.1f} s"
-        done[0] += 1
-        note(f"    point {done[0]}/{n_points}: {name} ({how})", enabled=progress)
-        return res
 
     base_sigma = ctx.model.sigma_m
-    with st.stage(f"{n_points} points"):
-        sweep = [point(f"sigma_{s:.6g}", lambda s=s: _point(ctx, ctx.model.with_sigma(s)))
-                 for s in sigmas_m]
-        term_rows = []
-        for term in all_terms:
-            res = point(f"terminal_{term.name}",
-                        lambda term=term: _point(ctx, ctx.model.with_sigma(term.sigma_m)))
-            term_rows.append({"name": term.name, "band": term.band, "sigma_m": term.sigma_m,
-                              "how": term.how, "source": term.source, **res})
-        slot = max(1, round(slot_s / scenario.time.step_s))
-        duty = []
-        for T in terminal_counts:
-            for sched in DUTY_SCHEDULES:
-                for d in fractions:
-                    def fn(d: float = d, sched: str = sched, T: int = T) -> dict[str, Any]:
-                        rng = np.random.default_rng(np.random.SeedSequence(
-                            [seed, T, round(d * 1e6)]))
-                        m = ctx.model.with_duty_cycle(d, schedule=sched, terminals=T,
-                                                      slot_epochs=slot, rng=rng)
-                        r = _point(ctx, m)
-                        r["max_links_per_satellite"] = int(_max_links(m))
-                        return r
-                    duty.append({"fraction": d, "schedule": sched, "terminals": T,
-                                 **point(f"duty_{sched}_T{T}_d{d:g}", fn)})
-        modes = {mode: point(f"clock_{mode}",
-                             lambda mode=mode: _clock_point(ctx, mode, clock, clock_planes))
-                 for mode in CLOCK_MODES}
+    slot = max(1, round(slot_s / scenario.time.step_s))
+    tasks: list[tuple[str, Any]] = []
+    for s in sigmas_m:
+        tasks.append((f"sigma_{s:.6g}", lambda s=s: _point(ctx, ctx.model.with_sigma(s))))
+    for term in all_terms:
+        tasks.append((f"terminal_{term.name}",
+                      lambda term=term: _point(ctx, ctx.model.with_sigma(term.sigma_m))))
+    duty_keys = []
+    for T in terminal_counts:
+        for sched in DUTY_SCHEDULES:
+            for d in fractions:
+                def fn(d: float = d, sched: str = sched, T: int = T) -> dict[str, Any]:
+                    rng = np.random.default_rng(np.random.SeedSequence(
+                        [seed, T, round(d * 1e6)]))
+                    m = ctx.model.with_duty_cycle(d, schedule=sched, terminals=T,
+                                                  slot_epochs=slot, rng=rng)
+                    r = _point(ctx, m)
+                    r["max_links_per_satellite"] = int(_max_links(m))
+                    return r
+                duty_keys.append((d, sched, T))
+                tasks.append((f"duty_{sched}_T{T}_d{d:g}", fn))
+    for mode in CLOCK_MODES:
+        tasks.append((f"clock_{mode}",
+                      lambda mode=mode: _clock_point(ctx, mode, clock, clock_planes)))
+    assert len(tasks) == n_points
+    n_proc = max(1, min(workers, n_points))
+    with st.stage(f"{n_points} points ({n_proc} process{'es' if n_proc > 1 else ''})"):
+        res = _run_points(tasks, pts, n_proc, progress)
+    it = iter(tasks)
+    sweep = [res[next(it)[0]] for _ in sigmas_m]
+    term_rows = [{"name": term.name, "band": term.band, "sigma_m": term.sigma_m,
+                  "how": term.how, "source": term.source, **res[next(it)[0]]}
+                 for term in all_terms]
+    duty = [{"fraction": d, "schedule": sched, "terminals": T, **res[next(it)[0]]}
+            for d, sched, T in duty_keys]
+    modes = {mode: res[next(it)[0]] for mode in CLOCK_MODES}
     summary = _summary(scenario, ctx, sigmas_m, sweep, term_rows, duty, modes, clock,
                        clock_planes, slot, base_sigma)
     summary["runtime_s"] = time.perf_counter() - t_start
     return summary
+
+
+_TASKS: list[tuple[str, Any]] = []  # the points of the running study, for forked workers
+
+
+def _run_task(i: int) -> tuple[str, dict[str, Any]]:
+    name, fn = _TASKS[i]
+    t0 = time.perf_counter()
+    res = fn()
+    res["s"] = time.perf_counter() - t0
+    return name, res
+
+
+def _run_points(tasks: list[tuple[str, Any]], pts: _Points, n_proc: int,
+                progress: bool) -> dict[str, dict[str, Any]]:
+    """Compute the points not on disk yet, ``n_proc`` at a time (forked workers: the tasks
+    are closures over the shared context), and store each one as soon as it is done."""
+    out: dict[str, dict[str, Any]] = {}
+    todo = []
+    for i, (name, _) in enumerate(tasks):
+        res = pts.get(name)
+        if res is None:
+            todo.append(i)
+        else:
+            out[name] = res
+            note(f"    point {len(out)}/{len(tasks)}: {name} (resumed)", enabled=progress)
+
+    def keep(name: str, res: dict[str, Any]) -> None:
+        pts.put(name, res)
+        out[name] = res
+        note(f"    point {len(out)}/{len(tasks)}: {name} ({res['s']:.1f} s)",
+             enabled=progress)
+
+    _TASKS[:] = tasks
+    try:
+        if n_proc == 1 or len(todo) <= 1:
+            for i in todo:
+                keep(*_run_task(i))
+        else:
+            import multiprocessing as mp
+
+            with mp.get_context("fork").Pool(min(n_proc, len(todo))) as pool:
+                for name, res in pool.imap_unordered(_run_task, todo):
+                    keep(name, res)
+    finally:
+        _TASKS.clear()
+    return out
 
 
 def _max_links(model: Any) -> int:

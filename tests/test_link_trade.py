@@ -174,6 +174,24 @@ def test_link_trade_study_summary_resume_and_scaling(shell, tmp_path, monkeypatc
     assert s2["sigma_sweep"] == s["sigma_sweep"]
 
 
+def test_link_trade_points_in_parallel_equal_the_serial_run(shell, tmp_path):
+    import dyncrb.link_trade as lt
+
+    sc = shell[0].with_time(duration_s=300.0)
+    kw = {"sigmas_m": (0.5, 2.0), "fractions": (0.5,), "terminal_counts": (4,),
+          "clock_planes": 2, "progress": False}
+    one = lt.run_link_trade(sc, tmp_path / "one", **kw)
+    two = lt.run_link_trade(sc, tmp_path / "two", workers=3, **kw)
+    for key in ("sigma_sweep", "duty_cycle", "clock_modes", "clock_modes_info"):
+        assert two[key] == one[key], key
+    strip = [{k: v for k, v in r.items() if k != "s"} for r in one["presets"]]
+    assert [{k: v for k, v in r.items() if k != "s"} for r in two["presets"]] == strip
+    assert len(list((tmp_path / "two" / "points").glob("*.json"))) == len(
+        list((tmp_path / "one" / "points").glob("*.json")))
+    with pytest.raises(ParameterError, match=r"workers = 0"):
+        lt.run_link_trade(sc, tmp_path / "bad", workers=0, **kw)
+
+
 def test_cli_link_trade_bad_terminal(tmp_path, capsys):
     from dyncrb.cli import main
 

@@ -32,6 +32,13 @@ Rules (``--rules``):
     the same window with the ``factors`` rule (below) at its tail instead of the congruence:
     the Kalman filter over the last ``L`` epochs started from the factor filter's prediction
     at the window's first epoch.
+``ffwindow-L``
+    the same window with the ``factors-fused`` filter at its tail: the Kalman filter over the
+    last ``L`` epochs started from the fused estimate ``Y^-1 sum eta_F`` of the factors
+    predicted to the window's first epoch, weighted by their information ``Y`` (what a
+    distributed window can start from, since the fused estimate's carry is local).  Its error
+    is the ``factors-fused`` Monte Carlo's draws at that epoch, taken through the window's
+    gains with fresh draws of the process and range noise inside the window.
 ``exact-H`` (H = 1, 2)
     the exact prediction truncated to the blocks of satellites at most ``H`` links apart
     (the sparsification of sparse extended information filters, Thrun et al. 2004).
@@ -87,8 +94,8 @@ from dyncrb.estimation.distributed import forget_factors
 from dyncrb.montecarlo.problem import MonteCarloConfig, build_problem
 from dyncrb.scenario import load_scenario
 
-RULES_HELP = ("exact, congruence, window-L, fwindow-L, exact-H, woodbury0-H, factors, "
-              "factors-fused (module docstring)")
+RULES_HELP = ("exact, congruence, window-L, fwindow-L, ffwindow-L, exact-H, woodbury0-H, "
+              "factors, factors-fused (module docstring)")
 
 
 class Setup:
@@ -304,14 +311,19 @@ def _factor_sum(s: Setup, U: np.ndarray, Fl: np.ndarray) -> np.ndarray:
     return Y
 
 
-def factor_fused_rule(s: Setup, evalk: list[int], samples: int = 256, seed: int = 0
-                      ) -> dict[int, float]:
+def factor_fused_rule(s: Setup, evalk: list[int], samples: int = 256, seed: int = 0,
+                      keep: set[int] | None = None
+                      ) -> tuple[dict[int, float], dict[int, tuple[np.ndarray, np.ndarray]]]:
     """The ``factors-fused`` rule (module docstring): the factors' information vectors are
     carried with them (:func:`~dyncrb.estimation.distributed.forget_factors` with ``ru``,
     ``rf``) and the estimate is their fused solve ``Y^-1 sum eta_F``.  Its error is linear in
     the prior error, the process noise and the range noise; this runs ``samples`` draws of
     those through the factor recursion (exact solves) and returns the mean over draws of the
-    mean over satellites of the squared position error at evalk [m^2]."""
+    mean over satellites of the squared position error at evalk [m^2], and at the epochs
+    ``keep`` the predicted (before that epoch's ranges) assumed covariance ``Y^-1`` and the
+    draws of the fused estimate's error, shape (6 n, samples) (for ``ffwindow-L``)."""
+    keep = set() if keep is None else keep
+    kept: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     n, links = s.n, s.links
     a, b = links[:, 0], links[:, 1]
     rng = np.random.default_rng(seed)
@@ -329,6 +341,12 @@ def factor_fused_rule(s: Setup, evalk: list[int], samples: int = 256, seed: int 
             w = LQ @ rng.standard_normal((n, 6, samples))  # the truth's process noise
             eu = eu - U @ w
             ef = ef - Fl @ np.concatenate([w[a], w[b]], axis=1)
+        if k in keep:
+            Yp = _factor_sum(s, U, Fl)
+            eta = eu.copy()
+            np.add.at(eta, a, ef[:, :6])
+            np.add.at(eta, b, ef[:, 6:])
+            kept[k] = (np.linalg.inv(Yp), np.linalg.solve(Yp, eta.reshape(6 * n, samples)))
         rows = s.rows[k]
         m = rows.n_links
         if m:
@@ -348,17 +366,41 @@ def factor_fused_rule(s: Setup, evalk: list[int], samples: int = 256, seed: int 
             np.add.at(U[:, :3, :3], gs, np.einsum("ma,mb->mab", u, u) / s.sigma[1] ** 2)
             np.add.at(eu[:, :3], gs,
                       u[:, :, None] * (rng.standard_normal((gs.size, 1, samples)) / s.sigma[1]))
-        Y = s.blk(U)
-        Y4 = Y.reshape(n, 6, n, 6)
-        for (i, j), (ri, rj) in (((a, a), (0, 0)), ((b, b), (6, 6)), ((a, b), (0, 6)),
-                                 ((b, a), (6, 0))):
-            np.add.at(Y4, (i, slice(None), j, slice(None)), Fl[:, ri:ri + 6, rj:rj + 6])
+        Y = _factor_sum(s, U, Fl)
         eta = eu.copy()
         np.add.at(eta, a, ef[:, :6])
         np.add.at(eta, b, ef[:, 6:])
         if k in evalk:
             e = np.linalg.solve(Y, eta.reshape(6 * n, samples)).reshape(n, 6, samples)
             out[k] = float((e[:, :3] ** 2).sum(1).mean())
+    return out, kept
+
+
+def window_draws(s: Setup, L: int, evalk: list[int],
+                 kept: dict[int, tuple[np.ndarray, np.ndarray]], seed: int = 1
+                 ) -> dict[int, float]:
+    """The ``ffwindow-L`` rule: the Kalman filter over the last ``L`` epochs from the kept
+    tail (assumed covariance, error draws), its error draws taken through the window's gains
+    with fresh process and range noise; mean over draws of the mean over satellites of the
+    squared position error at evalk [m^2]."""
+    rng = np.random.default_rng(seed)
+    LQ = s.blk(np.broadcast_to(np.linalg.cholesky(s.Q), (s.n, 6, 6)))
+    out = {}
+    for k in evalk:
+        first = k - L + 1
+        Pa, E = (x.copy() for x in kept[first])
+        for m in range(first, k + 1):
+            if m > first:
+                F = s.blk(s.Phi[m - 1])
+                Pa = F @ Pa @ F.T + s.Qb
+                E = F @ E + LQ @ rng.standard_normal(E.shape)
+            H, var = s.H[m]
+            K = np.linalg.solve(H @ Pa @ H.T + np.diag(var), H @ Pa).T
+            Pa = Pa - K @ H @ Pa
+            Pa = 0.5 * (Pa + Pa.T)
+            v = np.sqrt(var)[:, None] * rng.standard_normal((var.size, E.shape[1]))
+            E = E - K @ (H @ E - v)
+        out[k] = float((E.reshape(s.n, 6, -1)[:, :3] ** 2).sum(1).mean())
     return out
 
 
@@ -380,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in a.rules:
         head, _, tail = r.partition("-")
         ok = (r in ("exact", "congruence", "factors", "factors-fused")
-              or (head in ("window", "fwindow") and tail.isdigit())
+              or (head in ("window", "fwindow", "ffwindow") and tail.isdigit())
               or (head in ("exact", "woodbury0") and tail in ("1", "2")))
         if not ok:
             print(f"--rules: {r!r} is not one of {RULES_HELP}", file=sys.stderr)
@@ -403,6 +445,11 @@ def main(argv: list[str] | None = None) -> int:
         fact = None
         if "factors" in a.rules or fLs:
             fact, fkept = factor_rule(s, win, {k - L + 1 for k in sparse for L in fLs})
+        ffLs = sorted({int(r.split("-")[1]) for r in a.rules if r.startswith("ffwindow-")})
+        fused = ffkept = None
+        if "factors-fused" in a.rules or ffLs:
+            fused, ffkept = factor_fused_rule(s, win, a.samples,
+                                              keep={k - L + 1 for k in sparse for L in ffLs})
         for r in a.rules:
             indefinite = 0
             if r == "congruence":
@@ -410,13 +457,16 @@ def main(argv: list[str] | None = None) -> int:
             elif r == "factors":
                 act, ks = fact, win
             elif r == "factors-fused":
-                act, ks = factor_fused_rule(s, win, a.samples), win
+                act, ks = fused, win
             elif r.startswith("window-"):
                 ks = sparse
                 act = window(s, int(r.split("-")[1]), ks, kept)
             elif r.startswith("fwindow-"):
                 ks = sparse
                 act = window(s, int(r.split("-")[1]), ks, fkept)
+            elif r.startswith("ffwindow-"):
+                ks = sparse
+                act = window_draws(s, int(r.split("-")[1]), ks, ffkept)
             else:
                 act, indefinite = information_rule(s, r, win)
                 ks = win

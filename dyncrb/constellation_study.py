@@ -258,10 +258,10 @@ def run_constellation_study(
                       f"{n_proc} process{'es' if n_proc > 1 else ''})"):
             try:
                 if n_proc > 1:
-                    import multiprocessing as mp
+                    from dyncrb._pool import fork_pool
 
                     # fork: the children share the parent's arrays (copy on write)
-                    with mp.get_context("fork").Pool(n_proc) as pool:
+                    with fork_pool(n_proc) as pool:
                         done = pool.map(_joint_case, CASES)
                 else:
                     done = [_joint_case(c) for c in CASES]

@@ -435,9 +435,9 @@ def _run_points(tasks: list[tuple[str, Any]], pts: _Points, n_proc: int,
             for i in todo:
                 keep(*_run_task(i))
         else:
-            import multiprocessing as mp
+            from dyncrb._pool import fork_pool
 
-            with mp.get_context("fork").Pool(min(n_proc, len(todo))) as pool:
+            with fork_pool(min(n_proc, len(todo))) as pool:
                 for name, res in pool.imap_unordered(_run_task, todo):
                     keep(name, res)
     finally:

@@ -28,10 +28,13 @@ def plot_bound_vs_sigma(ax: Any, summary: dict[str, Any]) -> list[Any]:
             rel = " (relative)" if case == "anchorless" and k == "joint_pcrb_q0" else ""
             arts += ax.loglog(s, _nan(sw[f"{k}_{case}"]), ls, color=colour, marker="o", ms=3,
                               label=f"{label}, {case}{rel}")
+    first = True
     for p in summary.get("presets", []):
         y = p["joint_pcrb_q0_m"]["anchored"]
         if y is not None:
-            arts.append(ax.scatter([p["sigma_m"]], [y], marker="*", s=80, color="k", zorder=5))
+            arts.append(ax.scatter([p["sigma_m"]], [y], marker="*", s=80, color="k", zorder=5,
+                                   label="terminals (joint PCRB, anchored)" if first else None))
+            first = False
             ax.annotate(p["name"], (p["sigma_m"], y), textcoords="offset points",
                         xytext=(4, -10), fontsize="x-small")
     ax.set_xlabel("inter-satellite range sigma [m]")
@@ -85,19 +88,27 @@ def plot_bound_vs_duty(ax: Any, summary: dict[str, Any], kind: str = "joint_pcrb
 
 
 def plot_clock_modes(ax: Any, summary: dict[str, Any]) -> list[Any]:
-    """Bars: per-satellite and joint PCRB per ranging mode."""
+    """Bars: per-satellite and joint PCRB per ranging mode (anchored); a joint bound that is
+    singular (no finite value) is marked so at the foot of its bar's place."""
+    from dyncrb.link_trade import CLOCK_MODES
+
     cm = summary["clock_modes"]
-    modes = list(cm)
+    modes = [m for m in CLOCK_MODES if m in cm] + [m for m in cm if m not in CLOCK_MODES]
     x = np.arange(len(modes))
     ps = _nan([cm[m]["per_satellite_pcrb_m"] for m in modes])
     jt = _nan([cm[m]["joint_pcrb_m"] for m in modes])
-    arts = [ax.bar(x - 0.2, ps, 0.4, label="per-satellite PCRB (whole scenario)"),
-            ax.bar(x + 0.2, jt, 0.4, label="joint PCRB (sub-constellation)")]
-    ax.set_xticks(x, [m.replace("_", "-") for m in modes])
-    ax.set_ylabel("mean over satellites of sqrt(tr P_pos) [m]")
     info = summary.get("clock_modes_info", {})
-    ax.set_title(f"Ranging modes with clock states ({info.get('clock', '')})")
+    joint = info.get("joint", "")
+    patch = joint[joint.find("(") + 1:joint.find(")")] if "(" in joint else "sub-constellation"
+    arts = [ax.bar(x - 0.2, ps, 0.4, label="per-satellite PCRB (all satellites)"),
+            ax.bar(x + 0.2, jt, 0.4, label=f"joint PCRB (first planes: {patch})")]
+    ax.set_xticks(x, [m.replace("_", "-").replace("way-", "way\n") for m in modes])
     ax.set_yscale("log")
+    for k in np.flatnonzero(~np.isfinite(jt)):
+        arts.append(ax.annotate("singular", (x[k] + 0.2, 0.02), xycoords=("data", "axes fraction"),
+                                rotation=90, ha="center", va="bottom", fontsize="small"))
+    ax.set_ylabel("mean over satellites of sqrt(tr P_pos) [m], anchored")
+    ax.set_title(f"Ranging modes with clock states ({info.get('clock', '')})")
     ax.legend(fontsize="x-small")
     return arts
 

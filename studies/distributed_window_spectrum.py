@@ -7,6 +7,10 @@ says how many steps the slowest mode needs.  This script computes, along the nom
 trajectory of Walker 12 x 10 with process noise (``--q``), the smallest generalised
 eigenvalues ``lambda`` of ``A v = lambda M v`` for
 
+``exact``
+    the exact Kalman filter's information (updated at the epoch; what the ranges and
+    dynamics determine, whatever a filter keeps) and ``M`` its satellites' own 6 x 6 blocks:
+    how weak the constellation's weakest modes are in themselves;
 ``congruence``
     today's default: the information ``Y`` of the congruence filter (updated, before the
     solve) and ``M`` its satellites' own 6 x 6 blocks;
@@ -42,7 +46,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from _provenance import commit
-from distributed_process_noise import Setup, _factor_sum, congruence_filter
+from distributed_process_noise import Setup, _factor_sum, congruence_filter, kalman_update
 from threadpoolctl import threadpool_limits
 
 from dyncrb.estimation.distributed import forget_factors
@@ -56,6 +60,21 @@ def block_diag_of(s: Setup, Y: np.ndarray) -> np.ndarray:
 def smallest_generalised(A: np.ndarray, M: np.ndarray, k: int = 4) -> np.ndarray:
     """The ``k`` smallest eigenvalues of ``A v = lambda M v`` (dense, symmetric, M > 0)."""
     return sla.eigh(A, M, eigvals_only=True, subset_by_index=[0, k - 1])
+
+
+def exact_information(s: Setup, keep: set[int]) -> dict[int, np.ndarray]:
+    """The exact Kalman filter's information ``P^-1`` after the ranges of the epochs
+    ``keep`` (the joint PCRB's recursion along the nominal trajectory)."""
+    P, out = s.P0.copy(), {}
+    for k in range(max(keep) + 1):
+        if k:
+            F = s.blk(s.Phi[k - 1])
+            P = F @ P @ F.T + s.Qb
+        P = kalman_update(P, *s.H[k])
+        if k in keep:
+            Y = np.linalg.inv(P)
+            out[k] = 0.5 * (Y + Y.T)
+    return out
 
 
 def factor_predictions(s: Setup, keep: set[int]
@@ -175,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     ks = [int(np.argmin(np.abs(s.t - t))) for t in a.t_s]
     out: dict[str, dict] = {}
     with threadpool_limits(1):
+        exact = exact_information(s, set(ks))
         _, kept = congruence_filter(s, [], set(ks))
         firsts = {k - L + 1 for k in ks for L in a.L}
         fpred, fupd = factor_predictions(s, set(ks) | firsts)
@@ -183,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
             H, var = s.H[k]
             G = (H.T / var) @ H
             row: dict[str, object] = {}
+            row["exact"] = smallest_generalised(exact[k], block_diag_of(s, exact[k])).tolist()
             Yc = np.linalg.inv(kept[k][0]) + G  # congruence: predicted, then this epoch
             row["congruence"] = smallest_generalised(Yc, block_diag_of(s, Yc)).tolist()
             Yf = fupd[k]

@@ -206,22 +206,36 @@ def congruence_filter(s: Setup, evalk: list[int], keep: set[int]
 
 
 def window(s: Setup, L: int, evalk: list[int],
-           kept: dict[int, tuple[np.ndarray, np.ndarray]]) -> dict[int, float]:
-    """The window-L filter's actual mean tr P_pos at evalk (module docstring)."""
+           kept: dict[int, tuple[np.ndarray, np.ndarray]], draws: bool = False, seed: int = 1
+           ) -> dict[int, float]:
+    """The window-L filter's actual mean tr P_pos at evalk (module docstring): the Kalman
+    filter over the last ``L`` epochs from the kept tail, ``(Pa, Pt)`` (assumed and actual
+    covariance; Joseph form) or, with ``draws``, ``(Pa, E)`` (assumed covariance and error
+    draws, taken through the window's gains with fresh process and range noise: the mean over
+    draws of the mean over satellites of the squared position error)."""
+    rng = np.random.default_rng(seed)
+    LQ = s.blk(np.broadcast_to(np.linalg.cholesky(s.Q), (s.n, 6, 6)))
     out = {}
     for k in evalk:
         first = k - L + 1
-        Pa, Pt = (a.copy() for a in kept[first])
+        Pa, X = (a.copy() for a in kept[first])
         for m in range(first, k + 1):
             if m > first:
                 F = s.blk(s.Phi[m - 1])
-                Pa, Pt = F @ Pa @ F.T + s.Qb, F @ Pt @ F.T + s.Qb
+                Pa = F @ Pa @ F.T + s.Qb
+                X = (F @ X + LQ @ rng.standard_normal(X.shape) if draws
+                     else F @ X @ F.T + s.Qb)
             H, var = s.H[m]
             K = np.linalg.solve(H @ Pa @ H.T + np.diag(var), H @ Pa).T
             Pa = Pa - K @ H @ Pa
             Pa = 0.5 * (Pa + Pa.T)
-            Pt = joseph(Pt, K, H, var)
-        out[k] = s.pos_ms(Pt)
+            if draws:
+                v = np.sqrt(var)[:, None] * rng.standard_normal((var.size, X.shape[1]))
+                X = X - K @ (H @ X - v)
+            else:
+                X = joseph(X, K, H, var)
+        out[k] = (float((X.reshape(s.n, 6, -1)[:, :3] ** 2).sum(1).mean()) if draws
+                  else s.pos_ms(X))
     return out
 
 
@@ -277,19 +291,7 @@ def factor_rule(s: Setup, evalk: list[int], keep: set[int] | None = None
             F = s.blk(s.Phi[k - 1])
             Pt = F @ Pt @ F.T + s.Qb
         U_pred, Fl_pred = U.copy(), Fl.copy()
-        rows = s.rows[k]
-        m = rows.n_links
-        if m:  # each active link's range into its factor (the rows follow link order)
-            act = np.flatnonzero(s.active[k])
-            g = np.einsum("ma,mb->mab", rows.u[:m], rows.u[:m]) / s.sigma[0] ** 2
-            Fl[act, :3, :3] += g
-            Fl[act, 6:9, 6:9] += g
-            Fl[act, :3, 6:9] -= g
-            Fl[act, 6:9, :3] -= g
-        gs = rows.sat_a[m:]
-        if gs.size:
-            g = np.einsum("ma,mb->mab", rows.u[m:], rows.u[m:]) / s.sigma[1] ** 2
-            np.add.at(U[:, :3, :3], gs, g)
+        add_ranges(s, k, U, Fl)
         if k in keep:  # predicted: the factors before this epoch's ranges
             kept[k] = (np.linalg.inv(_factor_sum(s, U_pred, Fl_pred)), Pt.copy())
         Y = _factor_sum(s, U, Fl)
@@ -298,6 +300,25 @@ def factor_rule(s: Setup, evalk: list[int], keep: set[int] | None = None
         if k in evalk:
             out[k] = s.pos_ms(Pt)
     return out, kept
+
+
+def add_ranges(s: Setup, k: int, U: np.ndarray, Fl: np.ndarray) -> None:
+    """Epoch ``k``'s ranges into the factors, in place: each active link's into its link
+    factor (the rows follow link order), each station range into its satellite's unary
+    factor."""
+    rows = s.rows[k]
+    m = rows.n_links
+    if m:
+        act = np.flatnonzero(s.active[k])
+        g = np.einsum("ma,mb->mab", rows.u[:m], rows.u[:m]) / s.sigma[0] ** 2
+        Fl[act, :3, :3] += g
+        Fl[act, 6:9, 6:9] += g
+        Fl[act, :3, 6:9] -= g
+        Fl[act, 6:9, :3] -= g
+    gs = rows.sat_a[m:]
+    if gs.size:
+        g = np.einsum("ma,mb->mab", rows.u[m:], rows.u[m:]) / s.sigma[1] ** 2
+        np.add.at(U[:, :3, :3], gs, g)
 
 
 def _factor_sum(s: Setup, U: np.ndarray, Fl: np.ndarray) -> np.ndarray:
@@ -376,34 +397,6 @@ def factor_fused_rule(s: Setup, evalk: list[int], samples: int = 256, seed: int 
     return out, kept
 
 
-def window_draws(s: Setup, L: int, evalk: list[int],
-                 kept: dict[int, tuple[np.ndarray, np.ndarray]], seed: int = 1
-                 ) -> dict[int, float]:
-    """The ``ffwindow-L`` rule: the Kalman filter over the last ``L`` epochs from the kept
-    tail (assumed covariance, error draws), its error draws taken through the window's gains
-    with fresh process and range noise; mean over draws of the mean over satellites of the
-    squared position error at evalk [m^2]."""
-    rng = np.random.default_rng(seed)
-    LQ = s.blk(np.broadcast_to(np.linalg.cholesky(s.Q), (s.n, 6, 6)))
-    out = {}
-    for k in evalk:
-        first = k - L + 1
-        Pa, E = (x.copy() for x in kept[first])
-        for m in range(first, k + 1):
-            if m > first:
-                F = s.blk(s.Phi[m - 1])
-                Pa = F @ Pa @ F.T + s.Qb
-                E = F @ E + LQ @ rng.standard_normal(E.shape)
-            H, var = s.H[m]
-            K = np.linalg.solve(H @ Pa @ H.T + np.diag(var), H @ Pa).T
-            Pa = Pa - K @ H @ Pa
-            Pa = 0.5 * (Pa + Pa.T)
-            v = np.sqrt(var)[:, None] * rng.standard_normal((var.size, E.shape[1]))
-            E = E - K @ (H @ E - v)
-        out[k] = float((E.reshape(s.n, 6, -1)[:, :3] ** 2).sum(1).mean())
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--q", type=float, default=1e-6, help="white-acceleration PSD [m^2/s^3]")
@@ -466,7 +459,7 @@ def main(argv: list[str] | None = None) -> int:
                 act = window(s, int(r.split("-")[1]), ks, fkept)
             elif r.startswith("ffwindow-"):
                 ks = sparse
-                act = window_draws(s, int(r.split("-")[1]), ks, ffkept)
+                act = window(s, int(r.split("-")[1]), ks, ffkept, draws=True)
             else:
                 act, indefinite = information_rule(s, r, win)
                 ks = win

@@ -46,7 +46,13 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from _provenance import commit
-from distributed_process_noise import Setup, _factor_sum, congruence_filter, kalman_update
+from distributed_process_noise import (
+    Setup,
+    _factor_sum,
+    add_ranges,
+    congruence_filter,
+    kalman_update,
+)
 from threadpoolctl import threadpool_limits
 
 from dyncrb.estimation.distributed import forget_factors
@@ -90,19 +96,7 @@ def factor_predictions(s: Setup, keep: set[int]
             U, Fl = forget_factors(U, Fl, links, np.linalg.inv(s.Phi[k - 1]), s.Q)
         if k in keep:
             pred[k] = _factor_sum(s, U, Fl)
-        rows = s.rows[k]
-        m = rows.n_links
-        if m:
-            act = np.flatnonzero(s.active[k])
-            g = np.einsum("ma,mb->mab", rows.u[:m], rows.u[:m]) / s.sigma[0] ** 2
-            Fl[act, :3, :3] += g
-            Fl[act, 6:9, 6:9] += g
-            Fl[act, :3, 6:9] -= g
-            Fl[act, 6:9, :3] -= g
-        gs = rows.sat_a[m:]
-        if gs.size:
-            g = np.einsum("ma,mb->mab", rows.u[m:], rows.u[m:]) / s.sigma[1] ** 2
-            np.add.at(U[:, :3, :3], gs, g)
+        add_ranges(s, k, U, Fl)
         if k in keep:
             upd[k] = _factor_sum(s, U, Fl)
     return pred, upd

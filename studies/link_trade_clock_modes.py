@@ -9,8 +9,12 @@ mode is kept in ``OUT/<mode>.json`` (keyed by the inputs), so a rerun resumes.
 
 Usage::
 
-    python studies/link_trade_clock_modes.py [--scenario starlink_phase1] [--clock tcxo]
-        [--clock-planes 6] [--out results/link_trade_clock_modes]
+    python studies/link_trade_clock_modes.py [--scenario starlink_phase1] [--orbits 1]
+        [--clock tcxo] [--clock-planes 6] [--out results/link_trade_clock_modes]
+
+The span is the study's, ``--orbits`` mean orbital periods (``with_span``, as ``dyncrb study
+link-trade --orbits``); before 2026-12-24 the script ran the scenario's own span, one epoch
+shorter on Starlink Phase 1 (573 epochs against 574), 0.3 % higher per satellite.
 """
 
 from __future__ import annotations
@@ -25,18 +29,20 @@ import _provenance
 
 from dyncrb import link_trade
 from dyncrb._digest import array_digest
+from dyncrb.constellation_study import with_span
 from dyncrb.scenario import load_scenario
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="starlink_phase1")
+    ap.add_argument("--orbits", type=float, default=1.0, help="span in orbits (default 1)")
     ap.add_argument("--clock", default="tcxo")
     ap.add_argument("--clock-planes", type=int, default=6)
     ap.add_argument("--out", type=Path, default=Path("results/link_trade_clock_modes"))
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    sc = load_scenario(args.scenario)
+    sc = with_span(load_scenario(args.scenario), orbits=args.orbits)
     t0 = time.perf_counter()
     ctx = link_trade._context(sc)
     print(f"propagated {ctx.model.n_sats} satellites over {ctx.t.size} epochs "

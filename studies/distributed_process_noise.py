@@ -112,6 +112,8 @@ class Setup:
         assert nom.stm is not None
         self.t = nom.t_s
         self.n = nom.n_sats
+        self.x = np.concatenate([nom.r_m, nom.v_m_s], axis=2)  # (n_t, n, 6) nominal states
+        self.planes = sc.constellation.shells[0].plane_slot()[0]
         self.N = 6 * self.n
         self.Phi = step_transition_matrices(nom.stm)  # epoch k - 1 -> k: Phi[k - 1]
         self.Q = white_acceleration_q(float(self.t[1] - self.t[0]), q)

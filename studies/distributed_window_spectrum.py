@@ -26,7 +26,12 @@ eigenvalues ``lambda`` of ``A v = lambda M v`` for
     satellite alone).  Every range term ``[[G, -G], [-G, G]] <= 2 diag(G, G)`` and every link
     factor likewise, so ``A <= 2 M`` and the Chebyshev interval is ``[a, 2]`` as today.
 
-The steps to reduce the slowest mode by ``e^-1`` are about ``1 / sqrt(2 lambda_min)``.  The
+The steps to reduce the slowest mode by ``e^-1`` are about ``1 / sqrt(2 lambda_min)``.
+For the exact information and the factors, ``--modes`` also reports what the eigenvectors of
+the four smallest eigenvalues are: the fraction of their (Euclidean) norm in the span of the
+rigid motions of the whole constellation and of each orbital plane
+(``studies/distributed_slow_modes.py``'s ``rigid_modes``: translations, rotations, velocity
+translations, time shift and scaling).  The
 linear model, exact matrices (dense for the filters, sparse for the window), one thread.
 
     python studies/distributed_window_spectrum.py [--q 1e-6] [--L 20 40] [--t-s 1000 2000 ...]
@@ -66,6 +71,21 @@ def block_diag_of(s: Setup, Y: np.ndarray) -> np.ndarray:
 def smallest_generalised(A: np.ndarray, M: np.ndarray, k: int = 4) -> np.ndarray:
     """The ``k`` smallest eigenvalues of ``A v = lambda M v`` (dense, symmetric, M > 0)."""
     return sla.eigh(A, M, eigvals_only=True, subset_by_index=[0, k - 1])
+
+
+def mode_overlap(s: Setup, k: int, A: np.ndarray, M: np.ndarray, n_modes: int = 4
+                 ) -> dict[str, float]:
+    """The fraction of the smallest ``n_modes`` eigenvectors' norm (together) in the span of
+    the rigid motions of the constellation and of each plane at epoch ``k``."""
+    from distributed_slow_modes import captured, rigid_modes
+
+    _, V = sla.eigh(A, M, subset_by_index=[0, n_modes - 1])
+    V = V / np.linalg.norm(V, axis=0)
+    x = s.x[k]
+    glob = rigid_modes(x, [np.ones(s.n, bool)])
+    plane = rigid_modes(x, [s.planes == p for p in np.unique(s.planes)])
+    return {"global_rigid": float(np.mean([captured(glob, v) for v in V.T])),
+            "plane_rigid": float(np.mean([captured(plane, v) for v in V.T]))}
 
 
 def exact_information(s: Setup, keep: set[int]) -> dict[int, np.ndarray]:
@@ -179,6 +199,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default="walker_12x10")
     p.add_argument("--L", type=int, nargs="+", default=[20, 40])
     p.add_argument("--t-s", type=float, nargs="+", default=[1000.0, 2000.0, 3000.0, 5000.0])
+    p.add_argument("--modes", action="store_true",
+                   help="what the smallest modes of the exact and factor information are")
     p.add_argument("--out", type=Path, default=Path("results/distributed_window_spectrum.json"))
     a = p.parse_args(argv)
     t0 = time.time()
@@ -187,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     s = Setup(a.scenario, a.q)
     ks = [int(np.argmin(np.abs(s.t - t))) for t in a.t_s]
     out: dict[str, dict] = {}
+    modes: dict[str, dict] = {}
     with threadpool_limits(1):
         exact = exact_information(s, set(ks))
         _, kept = congruence_filter(s, [], set(ks))
@@ -202,6 +225,11 @@ def main(argv: list[str] | None = None) -> int:
             row["congruence"] = smallest_generalised(Yc, block_diag_of(s, Yc)).tolist()
             Yf = fupd[k]
             row["factors"] = smallest_generalised(Yf, block_diag_of(s, Yf)).tolist()
+            if a.modes:
+                modes[f"{t:g}"] = {
+                    "exact": mode_overlap(s, k, exact[k], block_diag_of(s, exact[k])),
+                    "factors": mode_overlap(s, k, Yf, block_diag_of(s, Yf))}
+                print(f"t = {t:g} s: modes {modes[f'{t:g}']}", file=sys.stderr, flush=True)
             for L in a.L:
                 A, M = window_system(s, k, L, fpred[k - L + 1])
                 row[f"window-{L}"] = smallest_sparse(A, M).tolist()
@@ -217,8 +245,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {t} | " + " | ".join(
             f"{row[n][0]:.2e} ({1 / np.sqrt(2 * row[n][0]):.0f})" for n in names) + " |")
     a.out.parent.mkdir(parents=True, exist_ok=True)
+    if modes:
+        print("fraction of the 4 smallest modes' norm in rigid motions, constellation / planes")
+        for t, m in modes.items():
+            print(f"t = {t} s: exact {m['exact']['global_rigid']:.3f} / "
+                  f"{m['exact']['plane_rigid']:.3f}; factors {m['factors']['global_rigid']:.3f}"
+                  f" / {m['factors']['plane_rigid']:.3f}")
     a.out.write_text(json.dumps({"q_m2_s3": a.q, "scenario": a.scenario, "smallest": out,
-                                 "commit": commit()}, indent=1))
+                                 "modes": modes, "commit": commit()}, indent=1))
     return 0
 
 

@@ -31,7 +31,12 @@ For the exact information and the factors, ``--modes`` also reports what the eig
 the four smallest eigenvalues are: the fraction of their (Euclidean) norm in the span of the
 rigid motions of the whole constellation and of each orbital plane
 (``studies/distributed_slow_modes.py``'s ``rigid_modes``: translations, rotations, velocity
-translations, time shift and scaling).  The
+translations, time shift and scaling).  ``--coarse`` adds, for the three 720-state systems,
+the spectrum with an additive coarse correction on those plane motions, ``B = M^-1 + Z (Z^T A
+Z)^-1 Z^T`` (``Z`` the planes' rigid motions: what a two-level method would add with sums
+around each plane's ring), as the condition number ``kappa = lambda_max / lambda_min`` of ``B
+A`` and the Chebyshev steps per e-fold, about ``sqrt(kappa) / 2`` (one level: ``kappa = 2 /
+lambda_min``).  The
 linear model, exact matrices (dense for the filters, sparse for the window), one thread.
 
     python studies/distributed_window_spectrum.py [--q 1e-6] [--L 20 40] [--t-s 1000 2000 ...]
@@ -193,12 +198,28 @@ def check_small(seed: int = 0) -> float:
     return float(np.max(np.abs(s_ - d) / d))
 
 
+def two_level(s: Setup, k: int, A: np.ndarray, M: np.ndarray) -> dict[str, float]:
+    """Extreme eigenvalues of ``B A`` with ``B = M^-1 + Z (Z^T A Z)^-1 Z^T``, ``Z`` the rigid
+    motions of each plane at epoch ``k``, and the condition number."""
+    from distributed_slow_modes import rigid_modes
+
+    Z = rigid_modes(s.x[k], [s.planes == p for p in np.unique(s.planes)])
+    Z, _ = np.linalg.qr(Z)
+    B = np.linalg.inv(M) + Z @ np.linalg.solve(Z.T @ A @ Z, Z.T)
+    B = 0.5 * (B + B.T)
+    lam = sla.eigh(A, np.linalg.inv(B), eigvals_only=True)  # B A ~ (A, B^-1)
+    return {"lambda_min": float(lam[0]), "lambda_max": float(lam[-1]),
+            "kappa": float(lam[-1] / lam[0])}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--q", type=float, default=1e-6)
     p.add_argument("--scenario", default="walker_12x10")
     p.add_argument("--L", type=int, nargs="+", default=[20, 40])
     p.add_argument("--t-s", type=float, nargs="+", default=[1000.0, 2000.0, 3000.0, 5000.0])
+    p.add_argument("--coarse", action="store_true",
+                   help="the spectra with a coarse correction on the planes' rigid motions")
     p.add_argument("--modes", action="store_true",
                    help="what the smallest modes of the exact and factor information are")
     p.add_argument("--out", type=Path, default=Path("results/distributed_window_spectrum.json"))
@@ -210,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     ks = [int(np.argmin(np.abs(s.t - t))) for t in a.t_s]
     out: dict[str, dict] = {}
     modes: dict[str, dict] = {}
+    coarse: dict[str, dict] = {}
     with threadpool_limits(1):
         exact = exact_information(s, set(ks))
         _, kept = congruence_filter(s, [], set(ks))
@@ -225,6 +247,13 @@ def main(argv: list[str] | None = None) -> int:
             row["congruence"] = smallest_generalised(Yc, block_diag_of(s, Yc)).tolist()
             Yf = fupd[k]
             row["factors"] = smallest_generalised(Yf, block_diag_of(s, Yf)).tolist()
+            if a.coarse:
+                coarse[f"{t:g}"] = {
+                    "exact": two_level(s, k, exact[k], block_diag_of(s, exact[k])),
+                    "congruence": two_level(s, k, Yc, block_diag_of(s, Yc)),
+                    "factors": two_level(s, k, Yf, block_diag_of(s, Yf))}
+                print(f"t = {t:g} s: two-level {coarse[f'{t:g}']}", file=sys.stderr,
+                      flush=True)
             if a.modes:
                 modes[f"{t:g}"] = {
                     "exact": mode_overlap(s, k, exact[k], block_diag_of(s, exact[k])),
@@ -251,8 +280,18 @@ def main(argv: list[str] | None = None) -> int:
             print(f"t = {t} s: exact {m['exact']['global_rigid']:.3f} / "
                   f"{m['exact']['plane_rigid']:.3f}; factors {m['factors']['global_rigid']:.3f}"
                   f" / {m['factors']['plane_rigid']:.3f}")
+    if coarse:
+        print("| t [s] | system | one level: kappa (steps) | with the plane coarse correction: "
+              "kappa (steps) |")
+        print("|---|---|---|---|")
+        for t, c in coarse.items():
+            for n, v in c.items():
+                k1 = 2.0 / out[t][n][0]
+                print(f"| {t} | {n} | {k1:.3g} ({np.sqrt(k1) / 2:.0f}) | {v['kappa']:.3g} "
+                      f"({np.sqrt(v['kappa']) / 2:.0f}) |")
     a.out.write_text(json.dumps({"q_m2_s3": a.q, "scenario": a.scenario, "smallest": out,
-                                 "modes": modes, "commit": commit()}, indent=1))
+                                 "modes": modes, "coarse": coarse, "commit": commit()},
+                                indent=1))
     return 0
 
 

@@ -463,6 +463,8 @@ def _summary(sc: Scenario, ctx: _Context, sigmas: tuple[float, ...], sweep: list
     def col(rows: list[dict], key: str, case: str) -> list[float | None]:
         return [r[key][case] for r in rows]
 
+    sub_sats = next(iter(modes.values()))["sub_constellation_sats"]
+
     return {
         "scenario": sc.name,
         "n_sats": int(ctx.model.n_sats),
@@ -504,9 +506,9 @@ def _summary(sc: Scenario, ctx: _Context, sigmas: tuple[float, ...], sweep: list
         "clock_modes_info": {
             "clock": clock, "clock_prior_sigma": list(CLOCK_PRIOR),
             "per_satellite": f"all {ctx.model.n_sats} satellites",
-            "joint": f"sub-constellation of the first {planes} planes "
-                     f"({next(iter(modes.values()))['sub_constellation_sats']} satellites), "
-                     "dense information form; anchorless: relative",
+            "joint_planes": planes, "joint_sats": sub_sats,
+            "joint": f"sub-constellation of the first {planes} planes ({sub_sats} "
+                     "satellites), dense information form; anchorless: relative",
         },
     }
 

@@ -145,6 +145,10 @@ def test_link_trade_study_summary_resume_and_scaling(shell, tmp_path, monkeypatc
         assert set(s["clock_modes"][mode]) == {
             "per_satellite_pcrb_m", "joint_pcrb_m", "per_satellite_pcrb_m_anchorless",
             "joint_pcrb_m_anchorless"}
+    planes = np.concatenate([sh.plane_slot()[0] for sh in sc.constellation.shells])
+    info = s["clock_modes_info"]
+    assert info["joint_planes"] == 2
+    assert info["joint_sats"] == int(np.isin(planes, np.unique(planes)[:2]).sum())
     for key in ("sigma_m", "instantaneous_m", "per_satellite_pcrb_m", "joint_pcrb_q0_m"):
         assert len(s["sigma_sweep"][key]) == 3
     for key in ("fraction", "schedule", "per_satellite_pcrb_m", "joint_pcrb_q0_m"):

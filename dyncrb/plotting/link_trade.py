@@ -98,10 +98,10 @@ def plot_clock_modes(ax: Any, summary: dict[str, Any]) -> list[Any]:
     ps = _nan([cm[m]["per_satellite_pcrb_m"] for m in modes])
     jt = _nan([cm[m]["joint_pcrb_m"] for m in modes])
     info = summary.get("clock_modes_info", {})
-    joint = info.get("joint", "")
-    patch = joint[joint.find("(") + 1:joint.find(")")] if "(" in joint else "sub-constellation"
+    patch = (f"first {info['joint_planes']} planes, {info['joint_sats']} satellites"
+             if "joint_sats" in info else "sub-constellation")
     arts = [ax.bar(x - 0.2, ps, 0.4, label="per-satellite PCRB (all satellites)"),
-            ax.bar(x + 0.2, jt, 0.4, label=f"joint PCRB (first planes: {patch})")]
+            ax.bar(x + 0.2, jt, 0.4, label=f"joint PCRB ({patch})")]
     ax.set_xticks(x, [m.replace("_", "-").replace("way-", "way\n") for m in modes])
     ax.set_yscale("log")
     for k in np.flatnonzero(~np.isfinite(jt)):

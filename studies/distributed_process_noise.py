@@ -168,17 +168,21 @@ def joseph(Pt: np.ndarray, K: np.ndarray, H: np.ndarray, var: np.ndarray) -> np.
     return 0.5 * (Pt + Pt.T)
 
 
-def bound(s: Setup, evalk: list[int]) -> dict[int, float]:
-    """The exact Kalman filter's mean tr P_pos at the epochs evalk (the joint PCRB)."""
-    P, out = s.P0.copy(), {}
-    for k in range(s.t.size):
+def exact_filter(s: Setup, last: int | None = None):
+    """The exact Kalman filter's covariance after each epoch's ranges, ``(k, P)`` for
+    ``k = 0 .. last`` (the joint PCRB's recursion along the nominal trajectory)."""
+    P = s.P0.copy()
+    for k in range(s.t.size if last is None else last + 1):
         if k:
             F = s.blk(s.Phi[k - 1])
             P = F @ P @ F.T + s.Qb
         P = kalman_update(P, *s.H[k])
-        if k in evalk:
-            out[k] = s.pos_ms(P)
-    return out
+        yield k, P
+
+
+def bound(s: Setup, evalk: list[int]) -> dict[int, float]:
+    """The exact Kalman filter's mean tr P_pos at the epochs evalk (the joint PCRB)."""
+    return {k: s.pos_ms(P) for k, P in exact_filter(s) if k in evalk}
 
 
 def congruence_filter(s: Setup, evalk: list[int], keep: set[int]

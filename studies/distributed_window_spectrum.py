@@ -61,7 +61,7 @@ from distributed_process_noise import (
     _factor_sum,
     add_ranges,
     congruence_filter,
-    kalman_update,
+    exact_filter,
 )
 from threadpoolctl import threadpool_limits
 
@@ -95,13 +95,9 @@ def mode_overlap(s: Setup, k: int, A: np.ndarray, M: np.ndarray, n_modes: int = 
 
 def exact_information(s: Setup, keep: set[int]) -> dict[int, np.ndarray]:
     """The exact Kalman filter's information ``P^-1`` after the ranges of the epochs
-    ``keep`` (the joint PCRB's recursion along the nominal trajectory)."""
-    P, out = s.P0.copy(), {}
-    for k in range(max(keep) + 1):
-        if k:
-            F = s.blk(s.Phi[k - 1])
-            P = F @ P @ F.T + s.Qb
-        P = kalman_update(P, *s.H[k])
+    ``keep``."""
+    out = {}
+    for k, P in exact_filter(s, max(keep)):
         if k in keep:
             Y = np.linalg.inv(P)
             out[k] = 0.5 * (Y + Y.T)

@@ -173,6 +173,37 @@ def test_process_noise_grows_each_marginal_by_exactly_q(scenario_path):
                                atol=1e-12 * np.abs(st.Y.diag).max())
 
 
+@pytest.mark.parametrize("kw", [{}, {"solver": "jacobi"},
+                                {"q_m2_s3": 1e-4, "process_noise": "factors"}])
+def test_lossless_rounds_in_lock_step_are_the_synchronised_rounds(scenario_path, kw,
+                                                                  monkeypatch):
+    # without losses the satellites step in lock step and a round is taken by a faster path
+    # (no pending moves on the active edges); it must compute what the general synchronised
+    # round computes, to rounding, with links that come and go and with the factors too
+    q = kw.get("q_m2_s3", 0.0)
+    pb, truth, meas, x0 = _problem(scenario_path, q=q)
+    model = pb.model.with_outages(0.05, rng=np.random.default_rng(5))
+    assert not model.link_active.all()  # links come and go: moves wait on the inactive ones
+    meas = model.simulate(truth[..., :3], rng_isl=np.random.default_rng(6),
+                          rng_gs=np.random.default_rng(7))
+    runs, calls = [], []
+    real = DistributedFilter._lock_step
+    for fast in (True, False):
+        if fast:
+            monkeypatch.setattr(DistributedFilter, "_lock_step",
+                                lambda *a: calls.append(1) or real(*a))
+        else:
+            monkeypatch.setattr(DistributedFilter, "_in_lock_step", lambda *a: False)
+        runs.append(DistributedFilter(model, replicas=8, **kw).run(
+            x0, pb.P0, meas, truth=truth, rng=np.random.default_rng(4)))
+    fast_rec, general = runs
+    assert len(calls) > 0.9 * model.n_times * DistributedFilter(model).rounds  # nearly always
+    k = slice(0, 12)  # (later, links that come and go make this filter lag: rounding grows)
+    err = np.sqrt(general.pos_err2[k].mean())
+    np.testing.assert_allclose(fast_rec.x[k], general.x[k], rtol=0, atol=1e-8 * err)
+    np.testing.assert_allclose(fast_rec.trace_pos[k], general.trace_pos[k], rtol=1e-8)
+
+
 @pytest.mark.parametrize("solver", ["chebyshev", "jacobi"])
 def test_with_losses_each_satellite_has_the_lossless_iterate_of_its_step_count(
         scenario_path, solver):

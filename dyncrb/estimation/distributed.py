@@ -181,6 +181,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from dyncrb._typing import FloatArray
 from dyncrb._validation import ParameterError, check_int, check_range
@@ -217,9 +218,12 @@ def _t(a: FloatArray) -> FloatArray:
 
 
 def _add_blocks(target: FloatArray, idx: np.ndarray, blocks: FloatArray) -> None:
-    """``target[idx] += blocks`` with repeated indices summed."""
+    """``target[idx] += blocks`` with repeated indices summed (by a sparse sum: far faster
+    than ``np.add.at`` for many columns)."""
     if idx.size:
-        np.add.at(target, idx, blocks)
+        m = idx.size
+        S = sp.csr_matrix((np.ones(m), (idx, np.arange(m))), shape=(target.shape[0], m))
+        target += (S @ blocks.reshape(m, -1)).reshape(target.shape)
 
 
 def _pad(u: FloatArray, d: int = 6, clock_sign: float = 0.0) -> FloatArray:
@@ -725,8 +729,11 @@ class DistributedFilter:
         a, b = g.links[:, 0], g.links[:, 1]
         Y.off = _t(Pi[a]) @ Y.off @ Pi[b]
         st.r = _t(Pi) @ st.r
-        st.pending = Phi[g.src] @ st.pending
-        st.pending_hi = Phi[g.src] @ st.pending_hi
+        for name in ("pending", "pending_hi"):  # the moves waiting on edges (few, if any)
+            moves = getattr(st, name)
+            held = np.flatnonzero(moves.reshape(moves.shape[0], -1).any(axis=1))
+            if held.size:
+                moves[held] = Phi[g.src[held]] @ moves[held]
         st.step = Phi @ st.step
         if st.bp is not None:
             st.bp.transform(Pi)
@@ -883,10 +890,14 @@ class DistributedFilter:
                 _add_link_information(Y.diag, Y.off, st.r, act, i, j, A, B, w, inn)
             # moves not yet taken in were made against the old link blocks: a receiver
             # subtracts them with the new ones when they arrive, so it adds their change now
-            d_off = np.zeros_like(Y.off)
-            d_off[act] = Y.off[act] - off_old
-            held = st.pending + st.pending_hi
-            st.r += self.edges.gather(np.concatenate([_t(d_off), d_off]) @ held)
+            E2 = st.pending.shape[0]
+            waiting = (st.pending.reshape(E2, -1).any(axis=1)
+                       | st.pending_hi.reshape(E2, -1).any(axis=1))
+            held = st.pending + st.pending_hi if waiting.any() or self.factors else None
+            if waiting.any():
+                d_off = np.zeros_like(Y.off)
+                d_off[act] = Y.off[act] - off_old
+                st.r += self.edges.gather(np.concatenate([_t(d_off), d_off]) @ held)
             if self.factors:  # no clock states: one family
                 _act, _i, _j, A, _B, w, inn = links[0]
                 self._add_link_factors(st, act, w[:, None, None] * A[:, :, None] * A[:, None, :],
@@ -1090,12 +1101,12 @@ class DistributedFilter:
     def _move(self, st: _State, delta: FloatArray) -> None:
         """Every satellite moves by its ``delta`` (n, d, 1 + M): estimate, replicas and its
         own part of the residual (the neighbours' parts travel as pending moves)."""
-        st.x = st.x + delta[:, :, 0]
-        st.e = st.e + delta[:, :, 1:]
-        st.r = st.r - st.Y.diag @ delta
+        st.x += delta[:, :, 0]
+        st.e += delta[:, :, 1:]
+        st.r -= st.Y.diag @ delta
         if self.factors:
-            st.Ru = st.Ru - st.U @ delta
-            st.R = st.R - st.Fd[:, :, :6] @ delta[self.edges.dst]
+            st.Ru -= st.U @ delta
+            st.R -= st.Fd[:, :, :6] @ delta[self.edges.dst]
 
     def _apply(self, st: _State, delta: FloatArray) -> None:
         """:meth:`_move`, the moves pending on every out-edge (GBP: no synchroniser)."""
@@ -1140,12 +1151,81 @@ class DistributedFilter:
         Dinv = np.linalg.inv(st.Y.diag)
         start = st.steps.copy() if st.epoch_start_steps is None else st.epoch_start_steps
         st.epoch_start_steps = None
+        act = np.flatnonzero(dmask)
+        rows = None  # the receivers' link blocks over the active edges (built when needed)
         for _ in range(self.rounds):
+            if not self.p_loss and self._in_lock_step(st, act):
+                if rows is None:
+                    rows = self._active_rows(st, act)
+                self._lock_step(st, dmask, act, Dinv, rows)
+                continue
             self._sync_step(st, dmask, Dinv)
             sent = self._deliver(st, dmask)
             st.got[sent] = st.steps[g.src[sent]]
             self._take_in(st, dmask)
         st.rounds_stepped.append(st.steps - start)
+
+    def _in_lock_step(self, st: _State, act: np.ndarray) -> bool:
+        """Whether every satellite has the same step count and has taken in every active
+        neighbour's moves up to it: then a lossless round of :meth:`_solve_synchronised` is
+        every satellite stepping and every active edge delivering that step
+        (:meth:`_lock_step`)."""
+        s = st.steps
+        return bool(np.all(s == s[0]) and np.all(st.known[act] == s[0]))
+
+    def _active_rows(self, st: _State, act: np.ndarray) -> tuple[np.ndarray, FloatArray]:
+        """Each receiver's senders over the active edges ``act`` and its link blocks beside
+        each other: ``nbr`` (n, m) and ``A`` (n, d, m d) with ``A[i] = [Y_i,nbr[i,0] ...]``,
+        padded with zero blocks (``m`` the largest active degree), so that the moves heard
+        in a round are one product ``A @ delta[nbr]``."""
+        g, n, d = self.edges, self.edges.n, self.d
+        dst, src = g.dst[act], g.src[act]
+        order = np.argsort(dst, kind="stable")
+        deg = np.bincount(dst, minlength=n)
+        m = max(int(deg.max()), 1) if act.size else 1
+        first = np.cumsum(deg) - deg
+        slot = np.arange(act.size) - first[dst[order]]
+        nbr = np.zeros((n, m), dtype=np.int64)
+        blocks = np.zeros((n, m, d, d))
+        nbr[dst[order], slot] = src[order]
+        blocks[dst[order], slot] = st.Y.edge_blocks()[act[order]]
+        return nbr, np.ascontiguousarray(blocks.transpose(0, 2, 1, 3)).reshape(n, d, m * d)
+
+    def _lock_step(self, st: _State, dmask: np.ndarray, act: np.ndarray, Dinv: FloatArray,
+                   rows: tuple[np.ndarray, FloatArray]) -> None:
+        """A lossless round in lock step (:meth:`_in_lock_step`): the arithmetic of
+        :meth:`_sync_step`, delivery and :meth:`_take_in` (the same numbers to rounding),
+        without the pending moves of the active edges, which the receivers take in within
+        the round by their link blocks ``rows`` (:meth:`_active_rows`)."""
+        g = self.edges
+        z = Dinv @ st.r
+        if self.solver == "chebyshev":
+            a, b = self.cheb_low, 2.0
+            theta, dl = 0.5 * (b + a), 0.5 * (b - a)
+            sigma = theta / dl
+            if st.steps[0] % (self.cycle * self.steps_per_epoch) == 0:
+                step = z / theta
+                rho_new = np.full(st.x.shape[0], 1.0 / sigma)
+            else:
+                rho = st.cheb_rho
+                rho_new = 1.0 / (2.0 * sigma - rho)
+                step = ((rho_new * rho)[:, None, None] * st.step
+                        + (2.0 * rho_new / dl)[:, None, None] * z)
+            st.step = step
+            st.cheb_rho = rho_new
+        else:
+            step = self.omega * z
+        self._move(st, step)
+        st.steps += 1
+        nbr, A = rows
+        st.r -= A @ step[nbr].reshape(nbr.shape[0], -1, step.shape[2])
+        if self.factors:
+            st.R[act] -= st.Fd[act, :, 6:] @ step[g.src[act]]
+        st.known[act] += 1
+        st.got[act] = st.steps[g.src[act]]
+        off_e = ~dmask
+        if off_e.any():
+            st.pending[off_e] += step[g.src[off_e]]
 
     def _sync_step(self, st: _State, dmask: np.ndarray, Dinv: FloatArray) -> None:
         """One step of the synchronised iteration (:meth:`_solve_synchronised`) by every
@@ -1195,7 +1275,14 @@ class DistributedFilter:
         on its predicted residual; :meth:`_exchange` delivers the moves (on the other edges
         they wait, as any move on an inactive edge)."""
         st.epoch_start_steps = st.steps.copy()
-        self._sync_step(st, dmask & st.was_active, np.linalg.inv(st.Y.diag))
+        Dinv = np.linalg.inv(st.Y.diag)
+        act = np.flatnonzero(dmask)
+        if np.array_equal(dmask, st.was_active) and self._in_lock_step(st, act):
+            # the exchange delivers this step to every receiver (it is never lost), and
+            # :meth:`_exchange` then finds nothing left to take in
+            self._lock_step(st, dmask, act, Dinv, self._active_rows(st, act))
+            return
+        self._sync_step(st, dmask & st.was_active, Dinv)
 
     def _take_in(self, st: _State, dmask: np.ndarray) -> None:
         """Receivers take the neighbours' moves they have received into their residuals,

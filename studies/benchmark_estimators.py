@@ -7,8 +7,10 @@ Questions:
    and station range of the Walker 12 x 10 shell over ``--epochs`` epochs) at the same point;
    the CustomFactor path is gtsam's own ``NonlinearFactorGraph.linearize``, which calls Python
    once per factor.
-2. Time per epoch of the decentralised EKF (Walker 12 x 10 and full Starlink), the centralised
-   EKF (Walker 12 x 10), and the gtsam batch smoother (Q = 0 and the space-time form).
+2. Time per epoch of the decentralised EKF (Walker 12 x 10 and full Starlink), the distributed
+   filter (both, q = 0 and q = 1e-6 m^2/s^3, its defaults: 10 rounds and the exchange step,
+   128 replicas), the centralised EKF (Walker 12 x 10), and the gtsam batch smoother (Q = 0 and
+   the space-time form).
 
 Output: a table and ``results/benchmarks/estimators.json``.
 Run: ``python studies/benchmark_estimators.py [--epochs N]`` on a quiet machine.
@@ -27,6 +29,7 @@ import gtsam
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from dyncrb.estimation.distributed import DistributedFilter
 from dyncrb.estimation.ekf import JointEKF, LocalEKF
 from dyncrb.estimation.factor_graph import _SpaceTimeProblem, batch_smoother_q0
 from dyncrb.estimation.neighbourhood import NeighbourhoodEKF
@@ -107,6 +110,12 @@ def bench_estimators(epochs: int) -> dict:
                     else LocalEKF(pb.model, neighbours=nb))
             filt.run(x0, pb.P0, meas, truth=truth)
             out[f"{name}_ekf-local_{nb}_s_per_epoch"] = (time.perf_counter() - t0) / epochs
+        for q in (0.0, 1e-6):
+            pq, tq, mq, xq = (pb, truth, meas, x0) if q == 0 else _problem(name, epochs, q)
+            t0 = time.perf_counter()
+            DistributedFilter(pq.model, q_m2_s3=q).run(xq, pq.P0, mq, truth=tq,
+                                                       rng=np.random.default_rng(0))
+            out[f"{name}_distributed_q{q:g}_s_per_epoch"] = (time.perf_counter() - t0) / epochs
         if name == "walker_12x10":
             t0 = time.perf_counter()
             JointEKF(pb.model).run(x0, pb.P0, meas, truth=truth)

@@ -137,7 +137,9 @@ def _add_montecarlo_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--prior-sigma-m-s", type=float, default=1.0,
                    help="initial velocity sigma per axis [m/s] (default 1)")
     p.add_argument("--outages", type=float, default=0.0, metavar="P",
-                   help="probability that a scheduled range is lost (default 0)")
+                   help="probability that a scheduled range is lost (default 0); "
+                        "distributed: links that come and go make its Chebyshev iteration "
+                        "diverge (docs/distributed.md), --mp-solver jacobi is stable but slow")
     p.add_argument("--duration-s", type=float, default=None,
                    help="span [s] (default: the scenario's)")
     p.add_argument("--window-epochs", type=int, default=0,

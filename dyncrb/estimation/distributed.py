@@ -893,8 +893,9 @@ class DistributedFilter:
             E2 = st.pending.shape[0]
             waiting = (st.pending.reshape(E2, -1).any(axis=1)
                        | st.pending_hi.reshape(E2, -1).any(axis=1))
-            held = st.pending + st.pending_hi if waiting.any() or self.factors else None
-            if waiting.any():
+            any_waiting = bool(waiting.any())
+            held = st.pending + st.pending_hi if any_waiting or self.factors else None
+            if any_waiting:
                 d_off = np.zeros_like(Y.off)
                 d_off[act] = Y.off[act] - off_old
                 st.r += self.edges.gather(np.concatenate([_t(d_off), d_off]) @ held)
@@ -1198,23 +1199,7 @@ class DistributedFilter:
         without the pending moves of the active edges, which the receivers take in within
         the round by their link blocks ``rows`` (:meth:`_active_rows`)."""
         g = self.edges
-        z = Dinv @ st.r
-        if self.solver == "chebyshev":
-            a, b = self.cheb_low, 2.0
-            theta, dl = 0.5 * (b + a), 0.5 * (b - a)
-            sigma = theta / dl
-            if st.steps[0] % (self.cycle * self.steps_per_epoch) == 0:
-                step = z / theta
-                rho_new = np.full(st.x.shape[0], 1.0 / sigma)
-            else:
-                rho = st.cheb_rho
-                rho_new = 1.0 / (2.0 * sigma - rho)
-                step = ((rho_new * rho)[:, None, None] * st.step
-                        + (2.0 * rho_new / dl)[:, None, None] * z)
-            st.step = step
-            st.cheb_rho = rho_new
-        else:
-            step = self.omega * z
+        step = self._step_of(st, slice(None), Dinv @ st.r)
         self._move(st, step)
         st.steps += 1
         nbr, A = rows
@@ -1227,33 +1212,45 @@ class DistributedFilter:
         if off_e.any():
             st.pending[off_e] += step[g.src[off_e]]
 
+    def _step_of(self, st: _State, idx: np.ndarray | slice, z: FloatArray) -> FloatArray:
+        """The next step of the satellites ``idx`` from their preconditioned residuals ``z =
+        D^-1 r`` (k, d, 1 + M): Jacobi ``omega z``, or Chebyshev (Saad 2003, Alg. 12.1) on
+        ``[cheb_low, 2]``, each satellite in its own step count, the polynomial restarting
+        every ``cycle`` epochs of steps; the Chebyshev state (last step and coefficient) is
+        updated."""
+        if self.solver != "chebyshev":
+            return self.omega * z
+        a, b = self.cheb_low, 2.0
+        theta, dl = 0.5 * (b + a), 0.5 * (b - a)
+        sigma = theta / dl
+        t0 = st.steps[idx] % (self.cycle * self.steps_per_epoch) == 0
+        if t0.all():  # (the lock-step rounds: all restart or none)
+            rho_new = np.full(t0.size, 1.0 / sigma)
+            step = z / theta
+        else:
+            rho = np.where(t0, 1.0, st.cheb_rho[idx])
+            rho_new = np.where(t0, 1.0 / sigma, 1.0 / (2.0 * sigma - rho))
+            step = ((rho_new * rho)[:, None, None] * st.step[idx]
+                    + (2.0 * rho_new / dl)[:, None, None] * z)
+            if t0.any():
+                step = np.where(t0[:, None, None], z / theta, step)
+        st.step[idx] = step
+        st.cheb_rho[idx] = rho_new
+        return step
+
     def _sync_step(self, st: _State, dmask: np.ndarray, Dinv: FloatArray) -> None:
         """One step of the synchronised iteration (:meth:`_solve_synchronised`) by every
         satellite that is ready over the synchronised edges ``dmask``; the moves wait on the
         out-edges (``pending`` / ``pending_hi``; on edges outside ``dmask`` they accumulate)
         until a message delivers them.  ``Dinv``: the inverses of the diagonal blocks."""
         g, n = self.edges, st.x.shape[0]
-        a, b = self.cheb_low, 2.0
-        theta, dl = 0.5 * (b + a), 0.5 * (b - a)
-        sigma = theta / dl
         act = np.flatnonzero(dmask)
         behind = act[st.known[act] < st.steps[g.dst[act]]]
         ready = np.bincount(g.dst[behind], minlength=n) == 0
         idx = np.flatnonzero(ready)
         if not idx.size:
             return
-        z = Dinv[idx] @ st.r[idx]
-        if self.solver == "chebyshev":  # Saad (2003), Alg. 12.1, in each satellite's count
-            t0 = st.steps[idx] % (self.cycle * self.steps_per_epoch) == 0
-            rho = np.where(t0, 1.0, st.cheb_rho[idx])
-            rho_new = np.where(t0, 1.0 / sigma, 1.0 / (2.0 * sigma - rho))
-            step = np.where(t0[:, None, None], z / theta,
-                            (rho_new * rho)[:, None, None] * st.step[idx]
-                            + (2.0 * rho_new / dl)[:, None, None] * z)
-            st.step[idx] = step
-            st.cheb_rho[idx] = rho_new
-        else:
-            step = self.omega * z
+        step = self._step_of(st, idx, Dinv[idx] @ st.r[idx])
         delta = np.zeros_like(st.r)
         delta[idx] = step
         self._move(st, delta)
